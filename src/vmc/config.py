@@ -1,0 +1,245 @@
+"""One configuration object for a learner: lattice, arm, cameras, work space, schedules, init, seeds.
+
+Everything is a frozen dataclass that checks itself on construction, so an impossible value is
+refused with a one-line `ConfigError` naming the field and the allowed range, before any state
+exists. The defaults are the book's set-up (SPEC.md §1-4) with the init that converges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+
+
+class ConfigError(ValueError):
+    """An impossible configuration value; the message names the field and the allowed range."""
+
+
+def _number(name: str, value, *, minimum: float | None = None, positive: bool = False,
+            integer: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    if integer and int(value) != value:
+        raise ConfigError(f"{name} must be a whole number, got {value!r}")
+    if positive and not value > 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{name} must be >= {minimum}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Schedule:
+    """x(t) = x_i (x_f / x_i)^(t / t_max), held at x_f past t_max (SPEC.md §4).
+
+    Both values 0 is allowed and means "always 0" (σ' = 0: no cooperation).
+    """
+
+    initial: float
+    final: float
+    t_max: float = 10_000
+    name: str = "schedule"
+
+    def __post_init__(self):
+        object.__setattr__(self, "initial", _number(f"{self.name} initial", self.initial, minimum=0))
+        object.__setattr__(self, "final", _number(f"{self.name} final", self.final, minimum=0))
+        object.__setattr__(self, "t_max", _number(f"{self.name} t_max", self.t_max, positive=True))
+        if (self.initial == 0) != (self.final == 0):
+            raise ConfigError(
+                f"{self.name}: initial and final must both be > 0, or both 0 (got {self.initial}, {self.final})"
+            )
+
+    def __call__(self, t) -> float | np.ndarray:
+        if isinstance(t, (int, float)):  # the learner's hot path: plain floats, no arrays
+            if self.initial == 0:
+                return 0.0
+            return self.initial * (self.final / self.initial) ** (min(t, self.t_max) / self.t_max)
+        if self.initial == 0:
+            return 0.0 * np.asarray(t, dtype=float) if np.ndim(t) else 0.0
+        frac = np.minimum(np.asarray(t, dtype=float), self.t_max) / self.t_max
+        value = self.initial * (self.final / self.initial) ** frac
+        return float(value) if np.ndim(value) == 0 else value
+
+
+def _schedule(name, initial, final, t_max=10_000):
+    return Schedule(initial, final, t_max, name)
+
+
+@dataclasses.dataclass(frozen=True)
+class Schedules:
+    """The four schedules of SPEC.md §4: ε, ε' (step sizes), σ, σ' (neighbourhood widths)."""
+
+    eps: Schedule = _schedule("eps", 1.0, 0.005)
+    eps_out: Schedule = _schedule("eps_out", 0.9, 0.5)
+    sigma: Schedule = _schedule("sigma", 3.0, 0.1)
+    sigma_out: Schedule = _schedule("sigma_out", 2.0, 0.05)
+
+    def __post_init__(self):
+        for field in ("eps", "eps_out"):
+            s = getattr(self, field)
+            if max(s.initial, s.final) > 1:
+                raise ConfigError(f"{field} must lie in [0, 1] (a step size), got {s.initial} -> {s.final}")
+
+    @classmethod
+    def from_values(cls, t_max: float = 10_000, **values: float) -> "Schedules":
+        """Build from flat values, e.g. eps_initial=1.0, sigma_out_final=0.05; others default."""
+        base = cls()
+        fields = {}
+        for field in ("eps", "eps_out", "sigma", "sigma_out"):
+            current = getattr(base, field)
+            fields[field] = Schedule(
+                values.pop(f"{field}_initial", current.initial),
+                values.pop(f"{field}_final", current.final),
+                t_max, field,
+            )
+        if values:
+            raise ConfigError(f"unknown schedule values {sorted(values)}")
+        return cls(**fields)
+
+    def at(self, t: float) -> dict[str, float]:
+        return {f: getattr(self, f)(t) for f in ("eps", "eps_out", "sigma", "sigma_out")}
+
+    def with_t_max(self, t_max: float) -> "Schedules":
+        return Schedules(*(dataclasses.replace(getattr(self, f), t_max=t_max)
+                           for f in ("eps", "eps_out", "sigma", "sigma_out")))
+
+
+@dataclasses.dataclass(frozen=True)
+class WorkSpace:
+    """An axis-aligned box of targets; targets are drawn uniformly from it."""
+
+    low: tuple[float, float, float] = (0.1, -0.35, 0.0)
+    high: tuple[float, float, float] = (0.5, 0.35, 0.23)
+
+    def __post_init__(self):
+        low = np.asarray(self.low, dtype=float)
+        high = np.asarray(self.high, dtype=float)
+        if low.shape != (3,) or high.shape != (3,) or not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            raise ConfigError(f"work space low/high must be three finite numbers each, got {self.low}, {self.high}")
+        if np.any(high <= low):
+            raise ConfigError(f"work space high {tuple(high)} must exceed low {tuple(low)} in every axis")
+        object.__setattr__(self, "low", tuple(float(x) for x in low))
+        object.__setattr__(self, "high", tuple(float(x) for x in high))
+        object.__setattr__(self, "_low", low)
+        object.__setattr__(self, "_size", high - low)
+
+    @property
+    def size(self) -> np.ndarray:
+        return self._size.copy()
+
+    @property
+    def length(self) -> float:
+        """The box's longest edge (0.7 for the book's box): "1 % of the work space" is 0.01 of it."""
+        return float(self.size.max())
+
+    def sample(self, rng: np.random.Generator, n: int | tuple = 1) -> np.ndarray:
+        shape = (n,) if isinstance(n, int) else tuple(n)
+        return self._low + rng.random(shape + (3,)) * self._size
+
+    def sample_each(self, rngs: list[np.random.Generator]) -> np.ndarray:
+        """One target per generator, (len(rngs), 3); the same numbers as `sample(rng, 1)` each."""
+        return self._low + np.stack([rng.random(3) for rng in rngs]) * self._size
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points)
+        return np.all((p >= self.low) & (p <= self.high), axis=-1)
+
+    def corners(self) -> np.ndarray:
+        lo, hi = np.asarray(self.low), np.asarray(self.high)
+        return np.array([[(hi if (i >> k) & 1 else lo)[k] for k in range(3)] for i in range(8)])
+
+
+INIT_KINDS = ("workspace", "book")
+
+
+@dataclasses.dataclass(frozen=True)
+class InitConfig:
+    """How θ_r and A_r start (w_r always starts uniform over the image box of the work space).
+
+    kind:
+        "workspace" (default): θ_r uniform within the URDF's joint limits (for the bundled arms
+            the elbow bends one way, so every node is on one branch), kept only where both
+            cameras see the end effector inside the image box of the work space. The learner
+            sees only its commanded angles and the camera images while it does this.
+        "book": the literal text: θ_r uniform within the joint limits with the base joint facing
+            forward (|θ1| < π/2, the end effector in front of the robot), A ±10.
+    a_range: every entry of every A_r uniform in [-a_range, a_range]; None means the kind's
+        default (1 for "workspace", 10 for "book").
+    """
+
+    kind: str = "workspace"
+    a_range: float | None = None
+    theta_low: tuple[float, ...] | None = None
+    theta_high: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        if self.kind not in INIT_KINDS:
+            raise ConfigError(f"unknown init kind {self.kind!r}; choose one of {list(INIT_KINDS)}")
+        if self.a_range is not None:
+            object.__setattr__(self, "a_range", _number("init a_range", self.a_range, minimum=0))
+        for field in ("theta_low", "theta_high"):
+            value = getattr(self, field)
+            if value is not None:
+                object.__setattr__(self, field, tuple(_number(f"init {field}", v) for v in value))
+
+    @property
+    def a_scale(self) -> float:
+        if self.a_range is not None:
+            return self.a_range
+        return 10.0 if self.kind == "book" else 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Everything that defines a run. `seeds` gives one independent network per seed."""
+
+    arm: str = "arm3"
+    ee_link: str = "end_effector"
+    lattice_shape: tuple[int, int, int] = (7, 12, 4)
+    cameras: StereoPair = BOOK_CAMERAS
+    workspace: WorkSpace = WorkSpace()
+    schedules: Schedules = Schedules()
+    init: InitConfig = InitConfig()
+    seeds: tuple[int, ...] = (0,)
+    # |Δv| below this (image length units) skips the A update of step 7 for that step (counted).
+    min_delta_v: float = 1e-8
+    # How much "extend the last segment" lengthens it (SPEC.md §1).
+    extension: float = 0.05
+
+    def __post_init__(self):
+        shape = tuple(self.lattice_shape)
+        if len(shape) != 3:
+            raise ConfigError(f"lattice_shape must have 3 sizes, got {self.lattice_shape!r}")
+        shape = tuple(_number("lattice_shape", n, minimum=1, integer=True) for n in shape)
+        object.__setattr__(self, "lattice_shape", shape)
+        seeds = (self.seeds,) if isinstance(self.seeds, (int, np.integer)) else tuple(self.seeds)
+        if not seeds:
+            raise ConfigError("seeds must hold at least one seed")
+        seeds = tuple(_number("seed", s, minimum=0, integer=True) for s in seeds)
+        object.__setattr__(self, "seeds", seeds)
+        object.__setattr__(self, "min_delta_v", _number("min_delta_v", self.min_delta_v, minimum=0))
+        object.__setattr__(self, "extension", _number("extension", self.extension))
+        if not isinstance(self.cameras, StereoPair):
+            raise ConfigError("cameras must be a StereoPair of two PinholeCamera")
+        for cam in self.cameras.cameras:
+            if not isinstance(cam, PinholeCamera):
+                raise ConfigError("cameras must be a StereoPair of two PinholeCamera")
+            if not np.all(cam.in_front(self.workspace.corners())):
+                raise ConfigError(f"camera at {cam.position} cannot see the whole work space (a corner lies behind it)")
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.prod(self.lattice_shape))
+
+    def replace(self, **changes) -> "Config":
+        return dataclasses.replace(self, **changes)
+
+    def with_seeds(self, seeds: Sequence[int]) -> "Config":
+        return dataclasses.replace(self, seeds=tuple(seeds))
