@@ -1,0 +1,240 @@
+"""Experiments: the learning curve of SPEC.md §5 and the learner states the book's figures show.
+
+`run_curve` is the protocol behind Fig. 11.7: learn, and every `eval_every` steps measure the
+positioning error on fresh targets with learning off; at the extension step measure just before
+and just after the last segment is lengthened. It returns a `Curve` of arrays (one row per
+evaluation, one column per seed) that writes itself as CSV and summarises itself as a table.
+
+`figure_state` collects, for one network, what Fig. 11.4-11.6 draw: w_r, where the cameras see
+the end effector at θ_r, and the Jacobian test tripods. Pictures are drawn in `vmc.plots`.
+Ground truth (3-D positions) is used here for evaluation and pictures only, never for learning.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import time
+import warnings
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from .config import Config
+from .evaluation import positioning_error
+from .lattice import lattice_edges
+from .learner import Learner
+
+CSV_COLUMNS = ("step", "seed", "extended", "error_gross", "error_corr1", "error_corr2")
+ERROR_NAMES = ("gross", "corr1", "corr2")
+
+# The book's values (SPEC.md §6, Fig. 11.7), for reference lines: (step, error, label).
+BOOK_VALUES = (
+    (100, 0.035, "book: ≈5 % after 100 steps"),
+    (6000, 0.0004, "book: ≈0.06 % after 6000 steps"),
+    (7000, 0.007, "book: ≈1 % right after the extension"),
+)
+
+
+class ExperimentError(ValueError):
+    """An impossible experiment setting (e.g. an extension step beyond the run)."""
+
+
+@dataclasses.dataclass
+class Curve:
+    """Positioning errors over learning, for K seeds.
+
+    step (E,), extended (E,) bool: one entry per evaluation (the extension step appears twice,
+    before and after lengthening); errors (E, K, 3): mean error after the gross move, after one
+    and after two corrections; seeds (K,); extend_at the extension step or None.
+    """
+
+    step: np.ndarray
+    extended: np.ndarray
+    errors: np.ndarray
+    seeds: tuple[int, ...]
+    extend_at: int | None
+    seconds: float = 0.0
+
+    def rows(self) -> Iterable[tuple]:
+        """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
+        for e in range(len(self.step)):
+            for k, seed in enumerate(self.seeds):
+                yield (int(self.step[e]), int(seed), int(self.extended[e]), *map(float, self.errors[e, k]))
+
+    def write_csv(self, path: str | os.PathLike) -> None:
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(CSV_COLUMNS)
+            for row in self.rows():
+                writer.writerow(row[:3] + tuple(f"{x:.6g}" for x in row[3:]))
+
+    @classmethod
+    def read_csv(cls, path: str | os.PathLike) -> "Curve":
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            raise ExperimentError(f"{path}: no rows")
+        seeds = tuple(dict.fromkeys(int(r["seed"]) for r in rows))
+        keys = list(dict.fromkeys((int(r["step"]), int(r["extended"])) for r in rows))
+        index = {key: i for i, key in enumerate(keys)}
+        errors = np.full((len(keys), len(seeds), 3), np.nan)
+        for r in rows:
+            e = index[(int(r["step"]), int(r["extended"]))]
+            errors[e, seeds.index(int(r["seed"]))] = [float(r[f"error_{n}"]) for n in ERROR_NAMES]
+        step = np.array([k[0] for k in keys])
+        extended = np.array([bool(k[1]) for k in keys])
+        jumps = step[1:][extended[1:] & ~extended[:-1]]
+        return cls(step, extended, errors, seeds, int(jumps[0]) if len(jumps) else None)
+
+    def at(self, step: int, extended: bool | None = None) -> np.ndarray | None:
+        """Errors (K, 3) at `step` (the last such evaluation unless `extended` picks one)."""
+        hits = np.flatnonzero((self.step == step) & (True if extended is None else self.extended == extended))
+        return self.errors[hits[-1]] if len(hits) else None
+
+    def key_points(self) -> list[tuple[str, np.ndarray]]:
+        """(label, errors (K, 3)) at the steps the book quotes: 100, 6000, around the extension, final."""
+        final = int(self.step[-1])
+        points = [(f"{s}", self.at(s)) for s in (100, 6000)
+                  if s < final and s != self.extend_at and self.at(s) is not None]
+        if self.extend_at is not None:
+            points.append((f"{self.extend_at} before ext.", self.at(self.extend_at, False)))
+            points.append((f"{self.extend_at} after ext.", self.at(self.extend_at, True)))
+        if final != self.extend_at:
+            points.append((f"{final} (final)", self.errors[-1]))
+        return points
+
+    def summary(self) -> str:
+        """A plain-text table: median [min, max] over seeds at the key steps."""
+        header = f"{'step':>18}" + "".join(f"  {'error ' + n + ': median [min, max]':>29}" for n in ERROR_NAMES)
+        lines = [f"positioning error over {len(self.seeds)} seed(s) (length units; work space 0.7 long)", header]
+        with warnings.catch_warnings():  # all-NaN columns stay NaN in the table
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for label, e in self.key_points():
+                cells = "".join(f"  {np.nanmedian(e[:, j]):9.5f} [{np.nanmin(e[:, j]):8.5f}, {np.nanmax(e[:, j]):8.5f}]"
+                                for j in range(3))
+                lines.append(f"{label:>18}{cells}")
+        unseen = np.isnan(self.errors).any(axis=(0, 2))
+        if unseen.any():
+            lines.append(f"note: seed(s) {[s for s, u in zip(self.seeds, unseen) if u]} gave NaN in some evaluations "
+                         "(the cameras lost the end effector); the statistics above leave those out")
+        at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
+        if at6000 is not None:
+            ok = int(np.sum(at6000[:, 1] < 0.01))
+            lines.append(f"converged (error after one correction < 0.01 at step 6000): {ok} of {len(self.seeds)} seeds")
+        if self.seconds:
+            lines.append(f"run time {self.seconds:.1f} s")
+        return "\n".join(lines)
+
+
+def evaluation_steps(steps: int, eval_every: int, extend_at: int | None) -> list[int]:
+    """Steps at which the error is measured: 0, every `eval_every`, the extension step, the end."""
+    points = set(range(0, steps + 1, eval_every)) | {steps}
+    if extend_at is not None:
+        points.add(extend_at)
+    return sorted(points)
+
+
+def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000, eval_every: int = 100,
+              eval_targets: int = 1000, progress: Callable[[int, int], None] | None = None,
+              learner: Learner | None = None) -> Curve:
+    """Learn for `steps` steps with all seeds of `config` in lockstep and measure as SPEC.md §5.
+
+    `extend_at` (None or 0: never) lengthens the last segment after that many steps, measuring
+    just before and just after. `progress(t, steps)` is called after each stretch of learning.
+    """
+    if steps < 0:
+        raise ExperimentError(f"steps must be >= 0, got {steps}")
+    if eval_every < 1:
+        raise ExperimentError(f"eval_every must be >= 1, got {eval_every}")
+    if eval_targets < 1:
+        raise ExperimentError(f"eval_targets must be >= 1, got {eval_targets}")
+    if extend_at == 0:
+        extend_at = None
+    if extend_at is not None and not 0 < extend_at <= steps:
+        raise ExperimentError(f"extension step {extend_at} lies outside the run (1..{steps})")
+    started = time.perf_counter()
+    learner = learner if learner is not None else Learner(config)
+    out_step, out_ext, out_err = [], [], []
+
+    def measure():
+        out_step.append(learner.t)
+        out_ext.append(learner.extended)
+        out_err.append(positioning_error(learner, eval_targets, corrections=2))
+
+    for t in evaluation_steps(steps, eval_every, extend_at):
+        learner.step(t - learner.t)
+        if progress is not None:
+            progress(learner.t, steps)
+        measure()
+        if t == extend_at:
+            learner.extend_last_segment()
+            measure()
+    return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
+                 extend_at, time.perf_counter() - started)
+
+
+# --- the states Fig. 11.4-11.6 draw -------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class FigureState:
+    """What the book's figures show of one network after `t` learning steps (all in camera space).
+
+    w (N, 4) the nodes; edges (E, 2) lattice neighbours; seen (N, 4) where the cameras see the end
+    effector at θ_r; tripods (N, 3, 4) where they see it after the test moves along the box's x, y
+    and z edges commanded through A_r; targets (N, 3, 4) where those test moves should have gone;
+    box (12, 2, 4) the work-space box's edges as the cameras see them. Camera 1 is [..., :2],
+    camera 2 [..., 2:].
+    """
+
+    t: int
+    w: np.ndarray
+    edges: np.ndarray
+    seen: np.ndarray
+    tripods: np.ndarray
+    targets: np.ndarray
+    box: np.ndarray
+    delta: float
+
+
+def box_edges(corners: np.ndarray) -> np.ndarray:
+    """The 12 edges (12, 2, 3) of a box given by its 8 corners (corner i has bit k set for high in axis k)."""
+    pairs = [(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)]
+    return np.stack([corners[[a, b]] for a, b in pairs])
+
+
+def figure_state(learner: Learner, network: int = 0, delta: float = 0.03) -> FigureState:
+    """Collect the pictures' content for network `network` of `learner` (no learning)."""
+    world = learner.world
+    w = learner.w[network].copy()
+    theta = learner.theta[network]
+    A = learner.A[network]
+    ends = world.arm.forward(theta)  # (N, 3), ground truth: pictures only
+    seen = world.cameras.see(ends)
+    # Test moves: the target image u of p_r + δ e for each box axis e, commanded through A_r.
+    targets = world.cameras.see(ends[:, None, :] + delta * np.eye(3)[None])  # (N, 3, 4)
+    commanded = theta[:, None, :] + np.einsum("nli,nei->nel", A, targets - seen[:, None, :])
+    tripods = world.move(commanded)
+    box = world.cameras.see(box_edges(learner.config.workspace.corners()))
+    return FigureState(learner.t, w, lattice_edges(learner.config.lattice_shape), seen, tripods, targets,
+                       box, delta)
+
+
+def figure_states(config: Config, stages: Sequence[int] = (0, 2000, 6000), network: int = 0,
+                  delta: float = 0.03, progress: Callable[[int, int], None] | None = None) -> list[FigureState]:
+    """Train one learner and take a `figure_state` at each of the (increasing) `stages`."""
+    stages = list(stages)
+    if not stages or any(s < 0 for s in stages) or sorted(set(stages)) != stages:
+        raise ExperimentError(f"stages must be increasing step counts >= 0, got {stages}")
+    learner = Learner(config)
+    if not 0 <= network < learner.K:
+        raise ExperimentError(f"network {network} out of range (the learner holds {learner.K})")
+    states = []
+    for t in stages:
+        learner.step(t - learner.t)
+        if progress is not None:
+            progress(learner.t, stages[-1])
+        states.append(figure_state(learner, network, delta))
+    return states
