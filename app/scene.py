@@ -1,0 +1,148 @@
+"""The 3-D scene: the arm (from its URDF), work space, ground, target and end effector, cameras.
+
+Each camera is a frustum at its true pose, labelled, whose image plane shows that camera's view
+of the lattice (`views.py`), scaled up so that it is legible: every drawn point lies on the ray
+from the camera's aperture through its image point, at the depth of the frustum's image plane.
+All updates go through `Scene.update(snapshot, ...)`, called from the one push loop.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import viser
+import viser.transforms as vtf
+from viser.extras import ViserUrdf
+
+from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
+
+PLANE_HALF_WIDTH = 0.16  # world size of a drawn image plane (half its width), for legibility
+NODE_SIZE = 0.0045  # world size of a lattice node on an image plane
+CAMERA_COLORS = ((200, 60, 60), (60, 120, 200))
+
+
+def box_edges(low, high) -> np.ndarray:
+    """The 12 edges (12, 2, 3) of an axis-aligned box: a clean wireframe."""
+    lo, hi = np.asarray(low, float), np.asarray(high, float)
+    corners = np.array([[(hi if (i >> k) & 1 else lo)[k] for k in range(3)] for i in range(8)])
+    pairs = [(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1]
+    return corners[np.array(pairs)]
+
+
+class CameraPlane:
+    """Where a camera's 2-D view is drawn in 3-D: camera-local points on the frustum's image plane."""
+
+    def __init__(self, frame: ViewFrame):
+        self.frame = frame
+        self.depth = PLANE_HALF_WIDTH * frame.focal_length / frame.half_width
+
+    @property
+    def frustum_scale(self) -> float:
+        # viser sizes a frustum by volume: depth = scale * cbrt(3 / (tan_x * tan_y)).
+        tx, ty = self.frame.half_width / self.frame.focal_length, self.frame.half_height / self.frame.focal_length
+        return self.depth * float(np.cbrt(tx * ty / 3.0))
+
+    def lift(self, uv: np.ndarray) -> np.ndarray:
+        """Image points (..., 2) -> camera-local (OpenCV: x right, y down) points (..., 3), just beyond the plane."""
+        d = self.depth * 1.004  # in front of the frustum's image, as seen from the scene
+        k = d / self.frame.focal_length
+        uv = np.asarray(uv, dtype=np.float32)
+        return np.stack([uv[..., 0] * k, -uv[..., 1] * k, np.full(uv.shape[:-1], d, np.float32)], -1)
+
+
+class Scene:
+    """Owns every 3-D scene node; `update` redraws from a snapshot."""
+
+    def __init__(self, server: viser.ViserServer, world, lattice_shape, workspace):
+        self.server = server
+        self.views = ViewBuilder(world.cameras, workspace, lattice_shape)
+        self.planes = [CameraPlane(f) for f in self.views.frames]
+        self.urdf: ViserUrdf | None = None
+        self.urdf_model = None  # the yourdfpy.URDF shown
+        self.arm_version = -1
+        scene = server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
+                       cell_color=(215, 215, 215), section_color=(170, 170, 170))
+        scene.add_line_segments("/workspace", box_edges(workspace.low, workspace.high), (90, 90, 90),
+                                thickness=2.0, thickness_units="screen")
+        scene.add_label("/workspace/label", "work space", position=(workspace.high[0], workspace.low[1], workspace.high[2]),
+                        font_screen_scale=0.8)
+        self.target = scene.add_icosphere("/target", radius=0.012, color=TARGET, visible=False)
+        self.gross = scene.add_icosphere("/gross", radius=0.009, color=GROSS, visible=False)
+        self.final = scene.add_icosphere("/final", radius=0.009, color=FINAL, visible=False)
+        self.moves = scene.add_line_segments("/moves", np.zeros((1, 2, 3), np.float32), (120, 120, 120),
+                                             thickness=1.5, thickness_units="screen", visible=False)
+        self._add_cameras(world.cameras)
+
+    def _add_cameras(self, cameras) -> None:
+        self.segments, self.nodes, self.highlights = [], [], []
+        background = np.full((8, 8, 3), 252, np.uint8)
+        for i, (cam, plane) in enumerate(zip(cameras.cameras, self.planes)):
+            T = cam.T_world_camera_opencv
+            name = f"/camera{i + 1}"
+            self.server.scene.add_camera_frustum(
+                name, fov=plane.frame.fov, aspect=plane.frame.aspect, scale=plane.frustum_scale,
+                thickness=2.0, thickness_units="screen", color=CAMERA_COLORS[i], image=background,
+                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3])
+            self.server.scene.add_label(f"{name}/label", f"camera {i + 1}", position=(0.0, 0.0, 0.0),
+                                        font_screen_scale=0.9)
+            self.segments.append(self.server.scene.add_line_segments(
+                f"{name}/view", np.zeros((1, 2, 3), np.float32), (0, 0, 0), thickness=1.2, thickness_units="screen"))
+            self.nodes.append(self.server.scene.add_point_cloud(
+                f"{name}/nodes", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=NODE_SIZE,
+                point_shape="circle", precision="float32", point_shading="flat"))
+            self.highlights.append(self.server.scene.add_point_cloud(
+                f"{name}/highlights", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=2.5 * NODE_SIZE,
+                point_shape="circle", precision="float32", point_shading="flat"))
+
+    # --- updates ------------------------------------------------------------------------------
+
+    def set_arm(self, urdf) -> None:
+        """Show a (new) URDF: yourdfpy ignores a changed fixed-joint origin, so rebuild the node."""
+        if self.urdf is not None:
+            with warnings.catch_warnings():  # ViserUrdf.remove removes children twice, by design
+                warnings.simplefilter("ignore", UserWarning)
+                self.urdf.remove()
+        self.urdf = ViserUrdf(self.server, urdf, root_node_name="/robot")
+        self.urdf_model = urdf
+
+    def update(self, snap, drawings: list[Drawing]) -> None:
+        """Draw a snapshot; `drawings` are the camera views of it (one per camera)."""
+        if snap.arm_version != self.arm_version:
+            self.set_arm(snap.arm.urdf)
+            self.arm_version = snap.arm_version
+        with self.server.atomic():
+            if snap.pose is not None and np.all(np.isfinite(snap.pose)):
+                self.urdf.update_cfg(snap.pose)
+            self._update_markers(snap)
+            for plane, drawing, seg, nodes, hi in zip(self.planes, drawings, self.segments, self.nodes, self.highlights):
+                self._update_view(plane, drawing, seg, nodes, hi)
+
+    def _update_markers(self, snap) -> None:
+        shown = snap.target is not None
+        for handle, point in ((self.target, snap.target), (self.gross, snap.gross), (self.final, snap.final)):
+            ok = point is not None and np.all(np.isfinite(point))
+            handle.visible = bool(ok)
+            if ok:
+                handle.position = tuple(float(v) for v in point)
+        if shown and snap.gross is not None and np.all(np.isfinite(snap.gross)) and np.all(np.isfinite(snap.final)):
+            self.moves.points = np.array([[snap.gross, snap.final], [snap.final, snap.target]], np.float32)
+            self.moves.visible = True
+        else:
+            self.moves.visible = False
+
+    @staticmethod
+    def _update_view(plane: CameraPlane, drawing: Drawing, seg, nodes, hi) -> None:
+        if len(drawing.segments):
+            seg.points = plane.lift(drawing.segments)
+            seg.colors = np.repeat(drawing.segment_colors[:, None, :], 2, axis=1)
+        small = drawing.dot_sizes <= 1.0
+        for handle, keep in ((nodes, small), (hi, ~small)):
+            if keep.any():
+                handle.points = plane.lift(drawing.dots[keep])
+                handle.colors = np.ascontiguousarray(drawing.dot_colors[keep])
+                handle.visible = True
+            else:
+                handle.visible = False

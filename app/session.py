@@ -1,0 +1,350 @@
+"""The learner behind the app: one network, a background thread, a lock, and commands.
+
+Every public method of `Session` is a command or a query that takes the lock briefly, so GUI
+callbacks (from viser's thread pool, from any number of browser tabs, in any order) can call them
+directly and never see a half-updated learner. The learner thread trains in small batches while
+running, evaluates the positioning error every `eval_every` steps, and carries out the plan of the
+"Reproduce the book" run. `snapshot()` copies what the scene needs, for the push loop to draw
+outside the lock.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import threading
+import time
+
+import numpy as np
+
+from vmc import Config, ConfigError, Learner, Schedules, WorkSpace, positioning_error
+
+from .history import ErrorHistory
+
+ROBOTS = ("arm3", "arm5")
+BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
+SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
+
+
+@dataclasses.dataclass(frozen=True)
+class Reach:
+    """Reaching for one target with the learned map (gross move + corrections), no learning."""
+
+    target: np.ndarray  # (3,)
+    winner: int
+    thetas: np.ndarray  # (corrections + 1, L)
+    positions: np.ndarray  # (corrections + 1, 3), where the end effector went
+    errors: np.ndarray  # (corrections + 1,), distance to the target after each move
+    inside_workspace: bool
+    target_u: np.ndarray  # (4,), the cameras' image of the target
+    seen: np.ndarray  # (corrections + 1, 4), the cameras' images of the end effector
+
+
+@dataclasses.dataclass(frozen=True)
+class Snapshot:
+    """A consistent copy of everything the scene and panel show (network 0)."""
+
+    t: int
+    generation: int  # bumped by every reset: a new network
+    arm_version: int  # bumped whenever the arm model changes (reset, extend, restore)
+    robot: str
+    seed: int
+    arm: object  # vmc.ArmModel (immutable)
+    w: np.ndarray  # (N, 4)
+    theta: np.ndarray  # (N, L)
+    A: np.ndarray  # (N, L, 4)
+    # The movement shown: the last learning step, or the reach for the dragged target.
+    pose: np.ndarray | None  # (L,) joint angles the arm is drawn at
+    target: np.ndarray | None  # (3,)
+    gross: np.ndarray | None  # (3,) end effector after the gross move
+    final: np.ndarray | None  # (3,) after the corrective move
+    winner: int | None
+    target_u: np.ndarray | None  # (4,)
+    seen_gross: np.ndarray | None  # (4,)
+    seen_final: np.ndarray | None  # (4,)
+    reach: Reach | None
+    history: tuple[np.ndarray, np.ndarray, np.ndarray]  # steps, gross error, error after 1 correction
+    marks: tuple[tuple[int, str], ...]  # (step, "extend" | "restore")
+    schedules: Schedules
+    schedule_values: dict
+    running: bool
+    speed: float | None  # steps/s, None = as fast as it goes
+    rate: float  # measured steps/s
+    extended: bool
+    book: bool  # the "Reproduce the book" run is under way
+    message: str
+
+
+class Session:
+    """One learner (robot, seed), trained in a background thread; thread-safe commands."""
+
+    def __init__(self, robot: str = "arm3", seed: int = 0, *, eval_every: int = 100,
+                 eval_targets: int = 200, batch_seconds: float = 0.01):
+        if eval_every < 1 or eval_targets < 1:
+            raise ValueError(f"eval_every and eval_targets must be >= 1, got {eval_every}, {eval_targets}")
+        self.eval_every, self.eval_targets, self.batch_seconds = eval_every, eval_targets, batch_seconds
+        self._lock = threading.RLock()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._schedules = Schedules()
+        self._running = False
+        self._speed: float | None = None
+        self._step_seconds = 1e-3  # measured cost of one learning step (sizes the batches)
+        self._done = collections.deque(maxlen=64)  # (time, steps taken in total) for the rate
+        self._total = 0
+        self._generation = self._arm_version = 0
+        self._message = ""
+        self._reach_target: np.ndarray | None = None
+        self._install(self._build(robot, seed), robot, seed)
+        self._thread = threading.Thread(target=self._loop, name="vmc-learner", daemon=True)
+        self._thread.start()
+
+    # --- building and replacing the learner -----------------------------------------------
+
+    def _build(self, robot: str, seed: int, schedules: Schedules | None = None) -> Learner:
+        if robot not in ROBOTS:
+            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(ROBOTS)}")
+        schedules = self._schedules if schedules is None else schedules
+        return Learner(Config(arm=robot, seeds=(seed,), schedules=schedules))
+
+    def _install(self, learner: Learner, robot: str, seed: int) -> None:
+        """Make `learner` current (lock held or during __init__)."""
+        self.learner, self.robot, self.seed = learner, robot, int(seed)
+        self._eval_targets = learner.config.workspace.sample(np.random.default_rng([seed, 7]), self.eval_targets)
+        self.history = ErrorHistory()
+        self._plan: dict[int, str] = {}
+        self._generation += 1
+        self._arm_version += 1
+        self._evaluate()
+
+    def reset(self, robot: str | None = None, seed: int | None = None) -> None:
+        """A new network for (robot, seed), t = 0, the current schedules; keeps running if it was."""
+        robot = self.robot if robot is None else robot
+        seed = self.seed if seed is None else seed
+        if isinstance(seed, float) and not float(seed).is_integer():
+            raise ConfigError(f"seed must be a whole number, got {seed}")
+        learner = self._build(robot, int(seed))  # slow part, outside the lock
+        with self._lock:
+            self._install(learner, robot, int(seed))
+            self._message = f"new network: {robot}, seed {int(seed)}"
+
+    # --- commands ---------------------------------------------------------------------------
+
+    def step(self, n: int = 1) -> None:
+        """Take n learning steps now (the Step button)."""
+        with self._lock:
+            self._learn(int(n))
+
+    def run(self) -> None:
+        with self._lock:
+            self._running = True
+            self._message = ""
+        self._wake.set()
+
+    def pause(self) -> None:
+        with self._lock:
+            self._running = False  # a book run resumes where it was on the next Run
+
+    @property
+    def running(self) -> bool:
+        return self._running
+
+    def set_speed(self, steps_per_second: float | None) -> None:
+        """Learning steps per second while running; None (or inf) = as fast as it goes."""
+        if steps_per_second is not None and not steps_per_second > 0:
+            raise ValueError(f"speed must be > 0 steps/s, got {steps_per_second}")
+        with self._lock:
+            self._speed = None if steps_per_second in (None, float("inf")) else float(steps_per_second)
+        self._wake.set()
+
+    def extend(self) -> None:
+        with self._lock:
+            self.learner.extend_last_segment()
+            self._arm_changed("extend")
+
+    def restore(self) -> None:
+        with self._lock:
+            self.learner.restore_segment()
+            self._arm_changed("restore")
+
+    def set_schedules(self, t_max: float | None = None, **values: float) -> Schedules:
+        """Change schedule values (eps_initial=..., sigma_out_final=..., t_max=...) of the running learner.
+
+        Raises ConfigError (one line) for an impossible combination; nothing changes then.
+        """
+        with self._lock:
+            current = self._schedules
+            flat = {f"{f}_{end}": getattr(getattr(current, f), end)
+                    for f in SCHEDULE_FIELDS for end in ("initial", "final")}
+            unknown = sorted(set(values) - set(flat))
+            if unknown:
+                raise ConfigError(f"unknown schedule values {unknown}; known: {sorted(flat)}")
+            flat.update(values)
+            schedules = Schedules.from_values(current.eps.t_max if t_max is None else t_max, **flat)
+            self._schedules = schedules
+            self.learner.set_schedules(schedules)
+            return schedules
+
+    def reproduce_book(self) -> None:
+        """Fig. 11.7 live: a fresh network with the book's schedules, extend at 7000, stop at 10 000."""
+        learner = self._build(self.robot, self.seed, Schedules())
+        with self._lock:
+            self._schedules = learner.config.schedules
+            self._install(learner, self.robot, self.seed)
+            self._plan = {BOOK_EXTEND_AT: "extend", BOOK_END: "pause"}
+            self._speed = None
+            self._running = True
+            self._message = "reproducing the book: train, extend the last segment at 7000, stop at 10 000"
+        self._wake.set()
+
+    def set_reach_target(self, xyz, learn: bool = False) -> Reach | None:
+        """Reach for `xyz` with the learned map; with `learn`, also take one learning step there.
+
+        None clears the target (the arm shows the learning movements again).
+        """
+        with self._lock:
+            if xyz is None:
+                self._reach_target = None
+                return None
+            x = np.asarray(xyz, dtype=float).reshape(3)
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"target must be three finite numbers, got {xyz!r}")
+            self._reach_target = x
+            if learn and self.learner.config.workspace.contains(x):
+                learn_at(self.learner, x)
+                self._after_steps()
+            return self._reach()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        self._thread.join(timeout=5)
+
+    # --- queries ----------------------------------------------------------------------------
+
+    def snapshot(self) -> Snapshot:
+        with self._lock:
+            lrn = self.learner
+            reach = self._reach() if self._reach_target is not None else None
+            pose = target = gross = final = winner = target_u = seen_gross = seen_final = None
+            if reach is not None:
+                pose, target, gross, final = reach.thetas[-1], reach.target, reach.positions[0], reach.positions[-1]
+                winner, target_u, seen_gross, seen_final = reach.winner, reach.target_u, reach.seen[0], reach.seen[-1]
+            elif lrn.last is not None:
+                m = lrn.last
+                pose, target, winner = m.theta_final[0].copy(), m.target[0].copy(), int(m.winner[0])
+                gross, final = lrn.world.arm.forward(np.stack([m.theta_gross[0], m.theta_final[0]]))
+                target_u, seen_gross, seen_final = m.u[0].copy(), m.v_gross[0].copy(), m.v_final[0].copy()
+            return Snapshot(
+                t=lrn.t, generation=self._generation, arm_version=self._arm_version,
+                robot=self.robot, seed=self.seed, arm=lrn.world.arm,
+                w=lrn.w[0].copy(), theta=lrn.theta[0].copy(), A=lrn.A[0].copy(),
+                pose=pose, target=target, gross=gross, final=final, winner=winner,
+                target_u=target_u, seen_gross=seen_gross, seen_final=seen_final, reach=reach,
+                history=self.history.arrays(), marks=tuple(self.history.marks),
+                schedules=self._schedules, schedule_values=lrn.schedule_values(),
+                running=self._running, speed=self._speed, rate=self._rate(),
+                extended=lrn.extended, book=bool(self._plan), message=self._message,
+            )
+
+    # --- the learner thread -----------------------------------------------------------------
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            if not self._running:
+                self._wake.wait(0.1)
+                self._wake.clear()
+                continue
+            speed = self._speed
+            if speed is None:
+                n = max(1, int(self.batch_seconds / self._step_seconds))
+            else:
+                n = max(1, int(round(speed * 0.05)))
+            started = time.perf_counter()
+            with self._lock:
+                if self._running:
+                    self._learn(n)
+            if speed is not None:
+                self._wake.wait(max(0.0, n / speed - (time.perf_counter() - started)))
+                self._wake.clear()
+            else:
+                time.sleep(0)  # let the push loop and GUI callbacks have the interpreter
+
+    def _learn(self, n: int) -> None:
+        """Take n steps, stopping at evaluations and plan events (lock held)."""
+        while n > 0:
+            lrn = self.learner
+            to_eval = self.eval_every - lrn.t % self.eval_every
+            to_event = min((t - lrn.t for t in self._plan if t > lrn.t), default=n)
+            k = min(n, to_eval, to_event)
+            started = time.perf_counter()
+            try:
+                lrn.step(k)
+            except (ArithmeticError, RuntimeError) as exc:  # vmc.DivergenceError is a RuntimeError
+                self._running = False
+                self._plan.clear()
+                self._message = f"learning stopped: {exc}"
+                return
+            per_step = (time.perf_counter() - started) / k
+            self._step_seconds += 0.2 * (per_step - self._step_seconds)
+            n -= k
+            self._after_steps(k)
+            if lrn.t in self._plan:
+                self._carry_out(self._plan.pop(lrn.t))
+                if not self._running:
+                    return
+
+    def _after_steps(self, k: int = 1) -> None:
+        self._total += k
+        self._done.append((time.perf_counter(), self._total))
+        if self.learner.t % self.eval_every == 0:
+            self._evaluate()
+
+    def _carry_out(self, event: str) -> None:
+        if event == "extend":
+            self.learner.extend_last_segment()
+            self._arm_changed("extend")
+        elif event == "pause":
+            self._running = False
+            self._message = "book run done: " + self.history.summary((6000, BOOK_EXTEND_AT, BOOK_END))
+
+    def _arm_changed(self, kind: str) -> None:
+        self._arm_version += 1
+        self.history.mark(self.learner.t, kind)
+        self._evaluate()
+
+    def _evaluate(self) -> None:
+        err = positioning_error(self.learner, corrections=1, targets=self._eval_targets)[0]
+        self.history.add(self.learner.t, float(err[0]), float(err[1]))
+
+    def _rate(self) -> float:
+        if not self._running or len(self._done) < 2:
+            return 0.0
+        (t0, n0), (t1, n1) = self._done[0], self._done[-1]
+        if time.perf_counter() - t1 > 1.0 or t1 <= t0:
+            return 0.0
+        return (n1 - n0) / (t1 - t0)
+
+    def _reach(self) -> Reach | None:
+        x = self._reach_target
+        world = self.learner.world
+        try:
+            r = self.learner.reach(x, corrections=1)
+        except ValueError:  # not seen by both cameras
+            return None
+        return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
+                     r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
+
+
+def learn_at(learner: Learner, x: np.ndarray) -> None:
+    """One learning step with the target at x (the library draws its targets itself).
+
+    The learner's work space is narrowed to a tiny box at x for one step, then put back.
+    TODO(library): `Learner.step(targets=...)` would make this a plain call.
+    """
+    config = learner.config
+    learner.config = config.replace(workspace=WorkSpace(tuple(x), tuple(x + 1e-9)))
+    try:
+        learner.step(1)
+    finally:
+        learner.config = dataclasses.replace(learner.config, workspace=config.workspace)
