@@ -157,6 +157,7 @@ class WorkSpace:
 
 
 INIT_KINDS = ("workspace", "book")
+METRICS = ("balanced", "euclidean")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,6 +211,13 @@ class Config:
     seeds: tuple[int, ...] = (0,)
     # |Δv| below this (image length units) skips the A update of step 7 for that step (counted).
     min_delta_v: float = 1e-8
+    # Distance in camera space, for the winner (step 3) and the Widrow-Hoff update (step 7):
+    # "balanced" weighs each camera by the inverse spread of the presented targets' images in it,
+    # so the small image of camera 2 counts as much as camera 1's; "euclidean" is the book's |·|.
+    metric: str = "balanced"
+    # Trust region of step 7: |θ* - θ_s| = |δ1 A_s (u - v_i)| is scaled down to at most this many
+    # radians (joint-space norm); None is the book's unbounded step.
+    max_theta_step: float | None = 0.5
     # How much "extend the last segment" lengthens it (SPEC.md §1).
     extension: float = 0.05
 
@@ -225,6 +233,11 @@ class Config:
         seeds = tuple(_number("seed", s, minimum=0, integer=True) for s in seeds)
         object.__setattr__(self, "seeds", seeds)
         object.__setattr__(self, "min_delta_v", _number("min_delta_v", self.min_delta_v, minimum=0))
+        if self.metric not in METRICS:
+            raise ConfigError(f"unknown metric {self.metric!r}; choose one of {list(METRICS)}")
+        if self.max_theta_step is not None:
+            object.__setattr__(self, "max_theta_step",
+                               _number("max_theta_step", self.max_theta_step, positive=True))
         object.__setattr__(self, "extension", _number("extension", self.extension))
         if not isinstance(self.cameras, StereoPair):
             raise ConfigError("cameras must be a StereoPair of two PinholeCamera")
@@ -233,6 +246,11 @@ class Config:
                 raise ConfigError("cameras must be a StereoPair of two PinholeCamera")
             if not np.all(cam.in_front(self.workspace.corners())):
                 raise ConfigError(f"camera at {cam.position} cannot see the whole work space (a corner lies behind it)")
+
+    @classmethod
+    def book(cls, **changes) -> "Config":
+        """The literal text: book init (θ_r in front, A ±10), Euclidean camera space, no trust region."""
+        return cls(**{"init": InitConfig(kind="book"), "metric": "euclidean", "max_theta_step": None, **changes})
 
     @property
     def n_nodes(self) -> int:

@@ -21,12 +21,20 @@ from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distanc
 from .world import World
 
 
-class DivergenceError(RuntimeError):
-    """A network's state became non-finite or exploded; learning stopped at `step`."""
+# A network has diverged when an estimate of step 7 is non-finite or beyond these bounds (learned
+# A entries are ~10², joint angles a few radians).
+_A_LIMIT = 1e9
+_THETA_LIMIT = 1e6
 
-    def __init__(self, step: int, networks: list[int], what: str):
-        self.step, self.networks = step, networks
-        super().__init__(f"learning diverged at step {step} in network(s) {networks}: {what}")
+
+class DivergenceError(RuntimeError):
+    """Raised by `Learner.check` when networks have diverged; names the seeds and steps."""
+
+    def __init__(self, seeds: list[int], steps: list[int]):
+        self.seeds, self.steps = seeds, steps
+        where = ", ".join(f"seed {s} at step {t}" for s, t in zip(seeds, steps))
+        super().__init__(f"learning diverged ({where}): an estimate of A or θ became non-finite or "
+                         f"exploded; those networks stopped learning (Reset starts afresh)")
 
 
 @dataclasses.dataclass
@@ -59,14 +67,18 @@ class Positioning:
     seen: np.ndarray
 
 
-def winners(w: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """s = argmin_r |w_r - u| for each network: w (K, N, 4), u (K, M, 4) -> (K, M)."""
-    # |w - u|² = |w|² - 2 u·w + |u|²; the last term does not change the argmin.
-    score = (w * w).sum(-1)[:, None, :] - 2.0 * (u @ np.swapaxes(w, 1, 2))
+def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
+    """s = argmin_r |w_r - u|_M for each network: w (K, N, 4), u (K, M, 4) -> (K, M).
+
+    `metric` (K, 4) holds the diagonal weights of the distance (None: Euclidean).
+    """
+    wm = w if metric is None else w * metric[:, None, :]
+    # |w - u|² = |w|² - 2 u·w + |u|² (weighted); the last term does not change the argmin.
+    score = (wm * w).sum(-1)[:, None, :] - 2.0 * (u @ np.swapaxes(wm, 1, 2))
     return score.argmin(-1)
 
 
-def position(w, theta, A, u, move, corrections: int = 1) -> Positioning:
+def position(w, theta, A, u, move, corrections: int = 1, metric=None) -> Positioning:
     """Reach for targets seen at u (K, M, 4) with the learned maps, without learning.
 
     Gross move θ = θ_s + A_s (u - w_s), then `corrections` corrective moves θ += A_s (u - v),
@@ -74,13 +86,16 @@ def position(w, theta, A, u, move, corrections: int = 1) -> Positioning:
     """
     if corrections < 0:
         raise ValueError(f"corrections must be >= 0, got {corrections}")
-    s = winners(w, u)
+    s = winners(w, u, metric)
     k = np.arange(w.shape[0])[:, None]
     A_s = A[k, s]  # (K, M, L, 4)
     th = theta[k, s] + (A_s @ (u - w[k, s])[..., None])[..., 0]
     thetas, seen = [th], [move(th)]
     for _ in range(corrections):
-        th = th + (A_s @ (u - seen[-1])[..., None])[..., 0]
+        v = seen[-1]
+        # Where the cameras did not see the end effector, there is nothing to correct by.
+        step = np.where(np.isfinite(v).all(-1, keepdims=True), (A_s @ (u - v)[..., None])[..., 0], 0.0)
+        th = th + step
         thetas.append(th)
         seen.append(move(th))
     return Positioning(s, np.stack(thetas), np.stack(seen))
@@ -109,6 +124,7 @@ class Learner:
         self.t = 0
         self.guard_count = np.zeros(self.K, dtype=np.int64)
         self.unseen_count = np.zeros(self.K, dtype=np.int64)
+        self.diverged_at = np.full(self.K, -1, dtype=np.int64)  # step of divergence, -1 if none
         self.last: Movement | None = None
         self.w, self.theta, self.A = self._initial_state(init_rngs)
 
@@ -134,15 +150,28 @@ class Learner:
             # faces the work space's half. With a one-way elbow this puts every node on one branch
             # (turned round by π, a bent-back arm reaches the same points on the other branch).
             low[0], high[0] = max(low[0], -np.pi / 2), min(high[0], np.pi / 2)
-        w, theta, A = [], [], []
+        w, theta, A, metric = [], [], [], []
         for rng in rngs:
             # What the cameras see of the work space: the images of presented targets.
             seen_targets = self.world.look(self.config.workspace.sample(rng, 2000))
+            metric.append(self._metric(seen_targets))
             box_lo, box_hi = self.image_box(seen_targets)
             w.append(box_lo + rng.random((self.N, 4)) * (box_hi - box_lo))
             theta.append(self._sample_poses(rng, low, high, seen_targets, init.kind))
             A.append(rng.uniform(-init.a_scale, init.a_scale, (self.N, self.L, 4)))
+        self.metric = np.array(metric)
         return np.array(w), np.array(theta), np.array(A)
+
+    def _metric(self, seen_targets: np.ndarray) -> np.ndarray:
+        """Diagonal camera-space metric (4,): ones, or each camera weighted by 1/spread² ("balanced").
+
+        The spread is the RMS standard deviation of the presented targets' image coordinates in
+        that camera, relative to camera 1, so camera 1 keeps weight 1 and distances stay in its units.
+        """
+        if self.config.metric == "euclidean":
+            return np.ones(4)
+        spread = np.sqrt(np.nanvar(seen_targets, axis=0).reshape(2, 2).mean(-1))
+        return np.repeat((spread[0] / spread) ** 2, 2)
 
     def _sample_poses(self, rng, low, high, seen_targets, kind, batch=4096, tries=400):
         """Random poses within [low, high] that the cameras accept.
@@ -197,7 +226,8 @@ class Learner:
         u = world.look(x)
         # 3. Winner s = argmin_r |w_r - u|.
         diff = u[:, None, :] - w  # (K, N, 4), reused in step 6
-        s = np.einsum("kni,kni->kn", diff, diff).argmin(-1)
+        m = self.metric  # (K, 4) diagonal camera-space metric
+        s = np.einsum("kni,kni,ki->kn", diff, diff, m).argmin(-1)
         w_s, theta_s, A_s = w[k, s], theta[k, s], A[k, s]
         # 4. Gross move θ_i = θ_s + A_s (u - w_s).
         theta_i = theta_s + np.einsum("kli,ki->kl", A_s, u - w_s)
@@ -206,40 +236,72 @@ class Learner:
         d_theta = np.einsum("kli,ki->kl", A_s, u - v_i)
         theta_f = theta_i + d_theta
         v_f = world.move(theta_f)
-        # 6. Input map w_r += ε h_rs (u - w_r).
-        d2 = self._d2[s]
-        diff *= (sch.eps(t) * neighbourhood(d2, sch.sigma(t)))[..., None]
-        w += diff
-        # 7. θ* = θ_s + δ1 A_s (u - v_i),  A* = A_s + δ2 A_s (u - v_f) Δvᵀ,  δ1 = 1, δ2 = 1/|Δv|².
+        # 7. θ* = θ_s + δ1 A_s (u - v_i),  A* = A_s + δ2 A_s (u - v_f) Δvᵀ,  δ1 = 1, δ2 = 1/|Δv|²
+        #    (Δvᵀ and |Δv|² taken in the camera-space metric M: (M Δv)ᵀ and Δvᵀ M Δv).
         dv = v_f - v_i
-        dv2 = np.einsum("ki,ki->k", dv, dv)
-        theta_star = theta_s + d_theta
-        a_ok = dv2 >= cfg.min_delta_v ** 2  # False also where the cameras did not see (NaN)
-        if a_ok.all():
-            step_A = np.einsum("kli,ki->kl", A_s, u - v_f) / dv2[:, None]
-            A_star = A_s + step_A[..., None] * dv[:, None, :]
-            seen = a_ok
-        else:
-            seen = np.isfinite(dv2)  # an unseen end effector teaches nothing
-            self.guard_count += seen & ~a_ok
-            self.unseen_count += ~seen
-            safe = np.where(a_ok, dv2, 1.0)
-            step_A = np.einsum("kli,ki->kl", A_s, np.where(a_ok[:, None], u - v_f, 0.0)) / safe[:, None]
-            A_star = A_s + step_A[..., None] * np.where(a_ok[:, None], dv, 0.0)[:, None, :]
-            theta_star = np.where(seen[:, None], theta_star, theta_s)
-        # 8. θ_r += ε' h'_rs (θ* - θ_r),  A_r += ε' h'_rs (A* - A_r).
-        h_out = neighbourhood(d2, sch.sigma_out(t))
-        h_out *= sch.eps_out(t)
-        if seen is not a_ok:
-            h_theta = h_out * seen[:, None]
-            h_out = h_out * a_ok[:, None]
-        else:
+        m_dv = dv * m
+        dv2 = np.einsum("ki,ki->k", m_dv, dv)
+        a_ok = (dv2 >= cfg.min_delta_v ** 2) & (dv2 > 0)  # False also where unseen (NaN)
+        theta_star = theta_s + self._bounded(d_theta)
+        residual = np.einsum("kli,ki->kl", A_s, u - v_f)
+        d2 = self._d2[s]
+        h = neighbourhood(d2, sch.sigma(t)) * sch.eps(t)
+        h_out = neighbourhood(d2, sch.sigma_out(t)) * sch.eps_out(t)
+        nominal = a_ok.all() and not self._any_diverged
+        if nominal:  # the common case, without masks
+            A_star = A_s + (residual / dv2[:, None])[..., None] * m_dv[:, None, :]
+            healthy = (np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT) & (np.abs(theta_star).max(-1) < _THETA_LIMIT)
+            nominal = bool(healthy.all())
             h_theta = h_out
+        if not nominal:
+            seen = np.isfinite(dv2)  # the cameras saw both moves; an unseen one teaches nothing
+            safe = np.where(a_ok, dv2, 1.0)
+            A_star = A_s + np.where(a_ok[:, None, None], (residual / safe[:, None])[..., None] * m_dv[:, None, :], 0.0)
+            bad = (a_ok & ~(np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT)) | (
+                seen & ~(np.abs(theta_star).max(-1) < _THETA_LIMIT))
+            # A diverged network stops learning: its state stays as it was before this step.
+            self.diverged_at[bad & ~self.diverged] = self.t
+            active = ~self.diverged
+            self.guard_count += seen & ~a_ok & active
+            self.unseen_count += ~seen & active
+            theta_star = np.where((seen & active)[:, None], theta_star, theta_s)
+            A_star = np.where((a_ok & active)[:, None, None], A_star, A_s)
+            h = h * active[:, None]
+            h_theta = h_out * (seen & active)[:, None]
+            h_out = h_out * (a_ok & active)[:, None]
+        # 6. Input map w_r += ε h_rs (u - w_r)  (applied after step 7 has been checked for
+        #    divergence, so a diverging step changes nothing).
+        diff *= h[..., None]
+        w += diff
+        # 8. θ_r += ε' h'_rs (θ* - θ_r),  A_r += ε' h'_rs (A* - A_r).
         theta += h_theta[..., None] * (theta_star[:, None, :] - theta)
         A += h_out[..., None, None] * (A_star[:, None] - A)
 
         self.t += 1
         self.last = Movement(x, u, s, theta_i, v_i, theta_f, v_f)
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """(K,) True for networks that diverged; they no longer learn (their state is frozen)."""
+        return self.diverged_at >= 0
+
+    @property
+    def _any_diverged(self) -> bool:
+        return bool((self.diverged_at >= 0).any())
+
+    def check(self) -> None:
+        """Raise DivergenceError if any network has diverged."""
+        if self._any_diverged:
+            idx = np.flatnonzero(self.diverged)
+            raise DivergenceError([self.config.seeds[i] for i in idx], self.diverged_at[idx].tolist())
+
+    def _bounded(self, d_theta: np.ndarray) -> np.ndarray:
+        """The trust region of step 7: scale joint-space steps down to `max_theta_step`."""
+        limit = self.config.max_theta_step
+        if limit is None:
+            return d_theta
+        norm = np.sqrt(np.einsum("kl,kl->k", d_theta, d_theta))
+        return d_theta * np.minimum(1.0, limit / np.maximum(norm, 1e-300))[:, None]
 
     # --- using the learned maps ---------------------------------------------------------------
 
@@ -248,7 +310,7 @@ class Learner:
         u = np.asarray(u, dtype=float)
         if u.ndim == 2:
             u = np.broadcast_to(u, (self.K,) + u.shape)
-        return position(self.w, self.theta, self.A, u, self.world.move, corrections)
+        return position(self.w, self.theta, self.A, u, self.world.move, corrections, self.metric)
 
     def reach(self, target_xyz, corrections: int = 1, network: int = 0) -> dict:
         """Reach one 3-D target with network `network`: joint angles and errors of each move.
@@ -260,7 +322,8 @@ class Learner:
         if not np.all(np.isfinite(u)):
             raise ValueError(f"target {x[0].tolist()} is not seen by both cameras")
         k = slice(network, network + 1)
-        p = position(self.w[k], self.theta[k], self.A[k], u[None], self.world.move, corrections)
+        p = position(self.w[k], self.theta[k], self.A[k], u[None], self.world.move, corrections,
+                     self.metric[k])
         thetas = p.thetas[:, 0, 0]
         ends = self.world.arm.forward(thetas)
         return {
