@@ -56,6 +56,7 @@ class Curve:
     seeds: tuple[int, ...]
     extend_at: int | None
     seconds: float = 0.0
+    diverged_at: tuple[int, ...] | None = None  # per seed: step at which it diverged, -1 if never
 
     def rows(self) -> Iterable[tuple]:
         """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
@@ -115,6 +116,9 @@ class Curve:
                 cells = "".join(f"  {np.nanmedian(e[:, j]):9.5f} [{np.nanmin(e[:, j]):8.5f}, {np.nanmax(e[:, j]):8.5f}]"
                                 for j in range(3))
                 lines.append(f"{label:>18}{cells}")
+        if self.diverged_at is not None and max(self.diverged_at) >= 0:
+            lines.append("diverged (stopped learning): " + ", ".join(
+                f"seed {s} at step {d}" for s, d in zip(self.seeds, self.diverged_at) if d >= 0))
         unseen = np.isnan(self.errors).any(axis=(0, 2))
         if unseen.any():
             lines.append(f"note: seed(s) {[s for s, u in zip(self.seeds, unseen) if u]} gave NaN in some evaluations "
@@ -171,8 +175,10 @@ def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000,
         if t == extend_at:
             learner.extend_last_segment()
             measure()
+    diverged_at = getattr(learner, "diverged_at", None)
     return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
-                 extend_at, time.perf_counter() - started)
+                 extend_at, time.perf_counter() - started,
+                 None if diverged_at is None else tuple(int(d) for d in diverged_at))
 
 
 # --- the states Fig. 11.4-11.6 draw -------------------------------------------------------------
