@@ -123,7 +123,9 @@ class StereoPair:
 
     def see(self, points: np.ndarray) -> np.ndarray:
         """Image coordinates u (..., 4) of world points (..., 3); NaN where a camera can't see."""
-        pc = np.asarray(points, dtype=float) @ self._M
+        # einsum, not a BLAS product: its summation order does not depend on how many points
+        # there are, so network k of a lockstep run sees exactly what a single run would.
+        pc = np.einsum("...i,ij->...j", np.asarray(points, dtype=float), self._M)
         pc += self._b
         depth = pc[..., (4, 4, 5, 5)]
         return np.divide(pc[..., :4], depth, out=np.full(depth.shape, np.nan), where=depth > 0)

@@ -45,20 +45,59 @@ def robot_path(arm: str | os.PathLike) -> Path:
 
 
 def load_urdf(arm: str | os.PathLike):
-    """Load a URDF with yourdfpy (meshes resolved next to the file when they exist)."""
+    """Load a URDF with yourdfpy (meshes resolved next to the file when they exist).
+
+    The XML is parsed strictly first and the link/joint graph checked, so a truncated file, a
+    loop or a missing link is refused with one line that names it, not deep inside yourdfpy.
+    """
     import yourdfpy
+    from lxml import etree
 
     path = robot_path(arm)
     try:
-        return yourdfpy.URDF.load(
-            str(path),
-            build_scene_graph=True,
-            load_meshes=False,
-            mesh_dir=str(path.parent),
-        )
+        etree.parse(str(path), parser=etree.XMLParser(recover=False, remove_comments=True))
+    except etree.XMLSyntaxError as exc:
+        raise RobotModelError(f"malformed URDF {path}: {exc}") from None
+    except OSError as exc:
+        raise RobotModelError(f"cannot read URDF {path}: {exc}") from None
+    try:
+        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                                  mesh_dir=str(path.parent))
     except Exception as exc:  # yourdfpy raises lxml, KeyError, ValueError... name the file instead.
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RobotModelError(f"malformed URDF {path}: {first}") from None
+        raise RobotModelError(f"malformed URDF {path}: {_first_line(exc)}") from None
+    _check_graph(urdf.robot, path)
+    try:
+        return yourdfpy.URDF(robot=urdf.robot, build_scene_graph=True, load_meshes=False,
+                             mesh_dir=str(path.parent))
+    except Exception as exc:
+        raise RobotModelError(f"malformed URDF {path}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _check_graph(robot, path) -> None:
+    """Refuse URDFs whose joints do not form a tree over the declared links."""
+    if robot is None:
+        raise RobotModelError(f"malformed URDF {path}: no <robot> element")
+    links = {link.name for link in robot.links}
+    if not links:
+        raise RobotModelError(f"malformed URDF {path}: no links")
+    parent_of = {}
+    for joint in robot.joints:
+        for role, name in (("parent", joint.parent), ("child", joint.child)):
+            if name not in links:
+                raise RobotModelError(f"joint {joint.name!r} in {path} names {role} link {name!r}, which is not declared")
+        if joint.child in parent_of:
+            raise RobotModelError(
+                f"URDF {path} is not a tree: link {joint.child!r} has two parent joints "
+                f"({parent_of[joint.child]!r}, {joint.name!r}), a kinematic loop")
+        parent_of[joint.child] = joint.name
+    roots = links - set(parent_of)
+    if len(roots) != 1:
+        raise RobotModelError(f"URDF {path} must have exactly one root link, found {sorted(roots) or 'none (a loop)'}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -278,7 +317,8 @@ class ArmModel:
 
     def urdf_string(self) -> str:
         """The URDF (as XML text) of this model, lengthening included."""
-        return self.urdf.write_xml_string()
+        text = self.urdf.write_xml_string()
+        return text.decode() if isinstance(text, bytes) else text
 
     def within_limits(self, theta: np.ndarray) -> np.ndarray:
         theta = np.asarray(theta)
