@@ -50,8 +50,6 @@ class Panel:
             self.restore_button = gui.add_button("Restore segment", icon=viser.Icon.ARROWS_MINIMIZE)
             self.extend_button.on_click(lambda _: self._do(session.extend))
             self.restore_button.on_click(lambda _: self._do(session.restore))
-        with gui.add_folder("Schedules"):
-            self._schedule_controls(gui)
         with gui.add_folder("Positioning error"):
             self.plot = gui.add_uplot(data=_plot_data(session.snapshot()), series=_SERIES,
                                       scales={"x": {"time": False}, "y": {"distr": 3}},
@@ -64,6 +62,8 @@ class Panel:
                              for i, f in enumerate(frames)]
         with gui.add_folder("Reach for the target"):
             self._reach_controls(gui)
+        with gui.add_folder("Schedules", expand_by_default=True):
+            self._schedule_controls(gui)
 
     # --- building -----------------------------------------------------------------------------
 
@@ -138,6 +138,8 @@ class Panel:
 
     def reach_to(self, xyz) -> Reach | None:
         """Reach for xyz with the learned map (what dragging the target does); None stops reaching."""
+        if xyz is not None and not np.allclose(self.drag.position, xyz):
+            self.drag.position = tuple(float(v) for v in xyz)  # when called from Python, move the gizmo too
         if xyz is not None and not self.reach_toggle.value:
             self._quiet = True  # switch reaching on without its callback reaching for the old spot
             try:

@@ -43,7 +43,7 @@ def render(drawing: Drawing, frame: ViewFrame, title: str = "", width: int = 360
 
 def _pixel_map(frame: ViewFrame, w: int, h: int):
     scale = np.array([0.5 * w / frame.half_width, -0.5 * h / frame.half_height])
-    offset = np.array([0.5 * w, 0.5 * h])
+    offset = np.array([0.5 * w, 0.5 * h]) - np.asarray(frame.centre) * scale
     return lambda uv: np.asarray(uv, dtype=float).reshape(-1, 2) * scale + offset
 
 

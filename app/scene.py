@@ -17,7 +17,7 @@ from viser.extras import ViserUrdf
 
 from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
 
-PLANE_HALF_WIDTH = 0.16  # world size of a drawn image plane (half its width), for legibility
+PLANE_HALF_WIDTH = 0.2  # world size of a drawn image plane (half its width), for legibility
 NODE_SIZE = 0.0045  # world size of a lattice node on an image plane
 CAMERA_COLORS = ((200, 60, 60), (60, 120, 200))
 
@@ -135,14 +135,13 @@ class Scene:
 
     @staticmethod
     def _update_view(plane: CameraPlane, drawing: Drawing, seg, nodes, hi) -> None:
+        # viser sends a property only when its value changed, so unchanged colours cost nothing.
         if len(drawing.segments):
             seg.points = plane.lift(drawing.segments)
             seg.colors = np.repeat(drawing.segment_colors[:, None, :], 2, axis=1)
         small = drawing.dot_sizes <= 1.0
         for handle, keep in ((nodes, small), (hi, ~small)):
+            handle.visible = bool(keep.any())
             if keep.any():
                 handle.points = plane.lift(drawing.dots[keep])
                 handle.colors = np.ascontiguousarray(drawing.dot_colors[keep])
-                handle.visible = True
-            else:
-                handle.visible = False

@@ -22,21 +22,23 @@ class App:
     """A running visualiser. `App(port=0)` picks a free port: read `app.port`."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0,
-                 run: bool = False, push_hz: float = 15.0, environment_map: bool = True, verbose: bool = False):
+                 run: bool = False, push_hz: float = 10.0, environment_map: bool = True, verbose: bool = False):
         if not push_hz > 0:
             raise ValueError(f"push_hz must be > 0, got {push_hz}")
         self.session = Session(robot, seed)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)
+        self.server.gui.configure_theme(control_width="large", show_share_button=False)
         if not environment_map:
             self.server.scene.configure_environment_map(None)
-        self.server.initial_camera.position = (1.25, -1.05, 0.85)
-        self.server.initial_camera.look_at = (0.3, 0.05, 0.12)
+        self.server.initial_camera.position = (1.05, -0.85, 0.62)
+        self.server.initial_camera.look_at = (0.32, 0.08, 0.1)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
         lrn = self.session.learner
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, lrn.config.workspace)
-        self.panel = Panel(self.server, self.session, self.scene.views.frames)
+        self.panel = Panel(self.server, self.session, self.scene.views.crops)
         self.push_hz = push_hz
         self.pushes = 0
+        self._last_key = None
         self._stop = threading.Event()
         self._push_lock = threading.Lock()
         self.push()
@@ -49,11 +51,17 @@ class App:
     def port(self) -> int:
         return self.server.get_port()
 
-    def push(self) -> None:
-        """Draw the session's current state once (the loop calls this; tests may too)."""
+    def push(self, force: bool = True) -> None:
+        """Draw the session's current state once (the loop calls this with force=False; tests may too)."""
         with self._push_lock:
             snap = self.session.snapshot()
             panel = self.panel
+            key = (snap.t, snap.generation, snap.arm_version, snap.running, snap.message, panel.error,
+                   panel.show_crosses.value, panel.show_tripods.value, snap.schedules,
+                   None if snap.reach is None else tuple(snap.reach.target))
+            if key == self._last_key and not force:
+                return  # nothing new to show: an idle app sends nothing
+            self._last_key = key
             drawings = self.scene.views.drawings(snap, crosses=panel.show_crosses.value, tripods=panel.show_tripods.value)
             self.scene.update(snap, drawings)
             panel.update(snap, drawings)
@@ -64,7 +72,7 @@ class App:
         due = time.perf_counter()
         while not self._stop.is_set():
             try:
-                self.push()
+                self.push(force=False)
             except Exception as exc:  # never let one bad frame kill the display; say what happened
                 self.panel.error = f"drawing failed: {type(exc).__name__}: {exc}"
             due = max(due + period, time.perf_counter())  # never try to catch up on missed frames

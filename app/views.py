@@ -33,21 +33,28 @@ CROSS_SIZE = 0.02  # half-size of a cross, as a fraction of the view's half-widt
 
 @dataclasses.dataclass(frozen=True)
 class ViewFrame:
-    """The part of a camera's image plane that is drawn: |u_x| <= half_width, |u_y| <= half_height.
+    """A rectangle of a camera's image plane: |u_x - cx| <= half_width, |u_y - cy| <= half_height.
 
-    Centred on the optical axis (like the frustum), big enough for the whole work space's image
-    with a margin.
+    Frustums need frames centred on the optical axis (`centred=True`); the panel pictures use the
+    tighter box around the work space's image.
     """
 
     half_width: float
     half_height: float
     focal_length: float
+    centre: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
-    def around(cls, camera, corners: np.ndarray, margin: float = 1.2) -> "ViewFrame":
-        uv = camera.project(corners)
-        hx, hy = np.abs(uv).max(axis=0) * margin
-        return cls(float(hx), float(hy), float(camera.focal_length))
+    def around(cls, camera, points: np.ndarray, centred: bool = True, margin: float = 1.15,
+               quantile: float = 0.995) -> "ViewFrame":
+        """The frame holding the `quantile` of the images of `points` (targets in the work space)."""
+        uv = camera.project(points)
+        if centred:
+            hx, hy = np.quantile(np.abs(uv), quantile, axis=0) * margin
+            return cls(float(hx), float(hy), float(camera.focal_length))
+        lo, hi = np.quantile(uv, 1 - quantile, axis=0), np.quantile(uv, quantile, axis=0)
+        hx, hy = (hi - lo) / 2 * margin
+        return cls(float(hx), float(hy), float(camera.focal_length), tuple(float(c) for c in (lo + hi) / 2))
 
     @property
     def aspect(self) -> float:
@@ -55,13 +62,14 @@ class ViewFrame:
 
     @property
     def fov(self) -> float:
-        """Vertical field of view (radians)."""
+        """Vertical field of view (radians) of a centred frame."""
         return 2.0 * float(np.arctan(self.half_height / self.focal_length))
 
     def inside(self, uv: np.ndarray, slack: float = 1.5) -> np.ndarray:
         """True where image points (..., 2) are finite and within `slack` times the frame."""
         with np.errstate(invalid="ignore"):
-            ok = (np.abs(uv[..., 0]) <= slack * self.half_width) & (np.abs(uv[..., 1]) <= slack * self.half_height)
+            ok = ((np.abs(uv[..., 0] - self.centre[0]) <= slack * self.half_width)
+                  & (np.abs(uv[..., 1] - self.centre[1]) <= slack * self.half_height))
         return ok & np.all(np.isfinite(uv), axis=-1)
 
 
@@ -93,7 +101,9 @@ class ViewBuilder:
 
     def __init__(self, cameras, workspace, lattice_shape):
         self.cameras = tuple(cameras.cameras)
-        self.frames = tuple(ViewFrame.around(c, workspace.corners()) for c in self.cameras)
+        targets = workspace.sample(np.random.default_rng(0), 4000)
+        self.frames = tuple(ViewFrame.around(c, targets) for c in self.cameras)  # frustums, clipping
+        self.crops = tuple(ViewFrame.around(c, targets, centred=False) for c in self.cameras)  # pictures
         self.edges = lattice_edges(lattice_shape)
         self.edge_dirs = np.eye(3) * TRIPOD_STEP
 
