@@ -1,0 +1,133 @@
+"""End to end in a real headless Chromium (Debian's `chromium`, driven by Playwright).
+
+Locally the test skips when the browser or Playwright is missing and says how to install them;
+in CI (CI=true) it fails instead. With VMC_SCREENSHOT=<path> it trains a few thousand steps first
+and saves the screenshot there (that is how docs/app-screenshot.png is made):
+
+    VMC_SCREENSHOT=docs/app-screenshot.png python -m pytest -m browser tests/test_browser.py
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
+    sys.path.insert(0, str(ROOT))
+
+from app import App
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = os.environ.get("VMC_CHROMIUM", "/usr/bin/chromium")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage"]
+INSTALL = "install it with `apt-get install -y chromium` and `pip install playwright` (never `playwright install`)"
+
+
+def _missing() -> str | None:
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "Playwright is not installed"
+    if not (Path(CHROMIUM).is_file() or shutil.which(CHROMIUM)):
+        return f"Chromium not found at {CHROMIUM}"
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    missing = _missing()
+    if missing:
+        message = f"{missing}: {INSTALL}"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+        yield browser
+        browser.close()
+
+
+def open_app(browser, app: App, width: int = 1400, height: int = 900):
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.goto(f"http://127.0.0.1:{app.port}")
+    page.get_by_role("button", name="Step").wait_for(timeout=20_000)
+    page.wait_for_function("!document.body.innerText.includes('Connecting...')", timeout=20_000)
+    return page
+
+
+def shown_step(page) -> int:
+    match = re.search(r"step (\d+)", page.inner_text("body"))
+    assert match, "no step count in the page"
+    return int(match.group(1))
+
+
+def wait_until(condition, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return condition()
+
+
+def test_page_loads_renders_and_obeys_clicks(browser, tmp_path):
+    app = App(port=0, environment_map=False)
+    try:
+        page = open_app(browser, app)
+        canvas = page.locator("canvas").first
+        canvas.wait_for(timeout=10_000)
+        box = canvas.bounding_box()
+        assert box and box["width"] > 300 and box["height"] > 300
+
+        page.get_by_role("button", name="Step").click()
+        assert wait_until(lambda: app.session.learner.t == 1)
+        assert wait_until(lambda: shown_step(page) == 1)
+
+        page.get_by_role("button", name="Run").click()
+        assert wait_until(lambda: shown_step(page) > 200)
+        page.get_by_role("button", name="Pause").click()
+        assert wait_until(lambda: not app.session.running)
+
+        page.get_by_role("button", name="Extend last segment").click()
+        assert wait_until(lambda: app.session.learner.extended)
+        assert wait_until(lambda: "last segment extended" in page.inner_text("body"))
+        assert wait_until(lambda: app.scene.urdf_model is app.session.learner.world.arm.urdf)
+
+        path = tmp_path / "app.png"
+        page.screenshot(path=str(path))
+        assert path.stat().st_size > 20_000
+        page.close()
+    finally:
+        app.close()
+
+
+def test_screenshot_after_training(browser, tmp_path):
+    """The README's picture: a few thousand steps, then a screenshot (VMC_SCREENSHOT sets where)."""
+    target = Path(os.environ.get("VMC_SCREENSHOT", tmp_path / "app-screenshot.png"))
+    app = App(port=0, environment_map=False)
+    try:
+        app.session.step(4000)
+        page = open_app(browser, app, 1700, 1350)
+        page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+        app.panel.reach_to((0.38, -0.12, 0.1))  # show a reach, its winner and remaining distance
+        app.push()
+        assert wait_until(lambda: "step 4000" in page.inner_text("body"))
+        time.sleep(1.5)  # the software renderer needs a few frames
+        target.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(target))
+        assert target.stat().st_size > 50_000
+        page.close()
+    finally:
+        app.close()
