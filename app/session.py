@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from vmc import Config, ConfigError, Learner, Schedules, WorkSpace, positioning_error
+from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 
 from .history import ErrorHistory
 
@@ -337,14 +337,5 @@ class Session:
 
 
 def learn_at(learner: Learner, x: np.ndarray) -> None:
-    """One learning step with the target at x (the library draws its targets itself).
-
-    The learner's work space is narrowed to a tiny box at x for one step, then put back.
-    TODO(library): `Learner.step(targets=...)` would make this a plain call.
-    """
-    config = learner.config
-    learner.config = config.replace(workspace=WorkSpace(tuple(x), tuple(x + 1e-9)))
-    try:
-        learner.step(1)
-    finally:
-        learner.config = dataclasses.replace(learner.config, workspace=config.workspace)
+    """One learning step with the target at x."""
+    learner.learn_at(x)

@@ -16,7 +16,7 @@ class FixedRng:
         self.draws = list(draws)
 
     def random(self, n):
-        return np.asarray(self.draws.pop(0), dtype=float)
+        return np.asarray(self.draws.pop(0), dtype=float).reshape(n)
 
 
 class LinearWorld(World):
@@ -198,3 +198,14 @@ def test_positioning_with_k_corrections_and_reach():
     assert p.thetas.shape == (1, 1, 2, 3)
     with pytest.raises(ValueError, match="corrections must be >= 0"):
         learner.position(u[None], corrections=-1)
+
+
+def test_learn_at_a_placed_target():
+    learner = Learner(Config(seeds=(0, 1)))
+    state = [rng.bit_generator.state for rng in learner.train_rngs]
+    learner.learn_at([0.3, 0.0, 0.1])
+    assert learner.t == 1
+    np.testing.assert_allclose(learner.last.target, [[0.3, 0.0, 0.1]] * 2)
+    assert [rng.bit_generator.state for rng in learner.train_rngs] == state
+    with pytest.raises(ValueError, match="finite"):
+        learner.learn_at([np.nan, 0, 0])
