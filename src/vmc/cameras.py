@@ -36,11 +36,11 @@ class PinholeCamera:
             raise ValueError(f"camera focal_length must be > 0, got {self.focal_length}")
         forward = target - pos
         if np.linalg.norm(forward) < 1e-12:
-            raise ValueError(f"camera look_at {tuple(target)} equals its position")
+            raise ValueError(f"camera look_at {tuple(target.tolist())} equals its position")
         forward = forward / np.linalg.norm(forward)
         right = np.cross(forward, up)
         if np.linalg.norm(right) < 1e-9:
-            raise ValueError(f"camera up {tuple(up)} is parallel to its viewing direction")
+            raise ValueError(f"camera up {tuple(up.tolist())} is parallel to its viewing direction")
         right = right / np.linalg.norm(right)
         image_up = np.cross(right, forward)
         object.__setattr__(self, "position", tuple(float(x) for x in pos))

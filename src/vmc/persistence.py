@@ -2,9 +2,9 @@
 
 A map file is an uncompressed NumPy `.npz` archive (a zip file, every member CRC-checked) with:
 
-- `header`: a JSON text with the format name ("vmc-map") and version, the configuration (in the
-  same schema as a TOML config file, see `vmc.config_file`), the step count, the arm extension,
-  the random generators' states (`bit_generator.state`) and where the URDF came from;
+- `header`: a JSON text with the format name ("vmc-map") and version, the configuration (every
+  field of the `Config` dataclasses, see `encode`), the step count, the arm extension, the camera
+  poses, the random generators' states (`bit_generator.state`) and where the URDF came from;
 - `urdf`: the URDF text of the unextended arm, so a map loads without the original file;
 - `arm/...`: the arm's chain arrays, so the loaded arm moves exactly as the saved one did;
 - `state/...`: every array of the learner's state (w, theta, A, metric, guard_count, ...).

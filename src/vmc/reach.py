@@ -97,8 +97,9 @@ def unreachable(arm: ArmModel, workspace: WorkSpace, n_probe: int = 400,
     return float(np.mean(dist > tol)), probes[int(dist.argmax())]
 
 
-def check_scene(arm: ArmModel, workspace: WorkSpace, cameras: StereoPair, field: str = "work space") -> None:
-    """Raise ConfigError if the arm cannot reach the box or the cameras cannot see it in depth."""
+def check_scene(arm: ArmModel, workspace: WorkSpace, cameras: StereoPair, field: str = "work space",
+                reach: bool = True) -> None:
+    """Raise ConfigError if the arm cannot reach the box (with `reach`) or the cameras cannot see it in depth."""
     for i, cam in enumerate(cameras.cameras, start=1):
         behind = ~cam.in_front(workspace.corners())
         if behind.any():
@@ -109,10 +110,16 @@ def check_scene(arm: ArmModel, workspace: WorkSpace, cameras: StereoPair, field:
     probes = np.concatenate([workspace.corners(), [(np.asarray(workspace.low) + workspace.high) / 2]])
     h = 1e-4 * workspace.length
     J = np.stack([(cameras.see(probes + h * e) - cameras.see(probes - h * e)) / (2 * h) for e in np.eye(3)], -1)
+    # Each camera's 2 x 3 block scaled to unit size, so a camera close to the box does not hide
+    # the other: what counts is the angle between the views, not their magnification.
+    J = np.concatenate([J[:, :2] / np.linalg.norm(J[:, :2], axis=(1, 2), keepdims=True),
+                        J[:, 2:] / np.linalg.norm(J[:, 2:], axis=(1, 2), keepdims=True)], axis=1)
     s = np.linalg.svd(J, compute_uv=False)  # (P, 3)
     if np.any(s[:, 2] < 1e-3 * s[:, 0]):
         raise ConfigError(f"the two cameras see the {field} along the same line of sight: depth cannot be "
                           f"told (place them at an angle, like the book's front and side cameras)")
+    if not reach:
+        return
     fraction, worst = unreachable(arm, workspace)
     if fraction > MAX_UNREACHABLE:
         raise ConfigError(

@@ -1,0 +1,398 @@
+"""Configuration files: a TOML file -> `Config`, every field checked, and `Config` -> the same schema.
+
+The file has up to six tables; every key is optional and defaults to the book's set-up
+(SPEC.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
+
+    [arm]        urdf (a name in robots/ or a path, relative to this file), ee_link, extension
+    [scene]      auto (derive box and cameras from the arm's reach), workspace = {low, high},
+                 camera1 / camera2 = {position, look_at, focal_length, up}
+    [lattice]    shape = [7, 12, 4]
+    [schedules]  t_max, eps / eps_out / sigma / sigma_out = {initial, final[, t_max]}
+    [init]       kind ("workspace" | "book"), a_range, theta_low, theta_high
+    [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
+                 min_delta_v, seeds; for redundant arms null_space ("none" | "learned"),
+                 null_space_gain, midrange_gain
+
+A bad value raises `ConfigError` with one line naming the file, the field and the allowed range,
+e.g. `arm.toml: scene.camera1.focal_length must be > 0, got -0.05`. `load_config` also loads the
+arm and checks the scene: the arm must reach the box, both cameras must see it, from different
+directions (`vmc.reach.check_scene`). `config_to_toml` writes a Config back in this schema.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from .config import INIT_KINDS, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from .reach import auto_scene, check_scene
+from .robot import ArmModel, RobotModelError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+__all__ = ["auto_scene", "config_from_dict", "config_to_dict", "load_config", "scene_from_dict"]
+
+SCHEDULE_NAMES = ("eps", "eps_out", "sigma", "sigma_out")
+SCHEMA = {
+    "arm": {"urdf", "ee_link", "extension"},
+    "scene": {"auto", "workspace", "camera1", "camera2"},
+    "lattice": {"shape"},
+    "schedules": {"t_max", *SCHEDULE_NAMES},
+    "init": {"kind", "a_range", "theta_low", "theta_high"},
+    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds"},
+}
+# Redundant arms (vmc.redundant), when this vmc has them: learning.null_space ("none" | "learned"),
+# null_space_gain and midrange_gain in [0, 1].
+_REDUNDANT = tuple(f for f in ("null_space", "null_space_gain", "midrange_gain")
+                   if f in {field.name for field in dataclasses.fields(Config)})
+SCHEMA["learning"] |= set(_REDUNDANT)
+CAMERA_KEYS = {"position", "look_at", "focal_length", "up"}
+# A lattice needs two nodes along each axis to be a lattice; the neighbourhood table is N x N
+# floats, so N is capped (4096 nodes: 134 MB).
+LATTICE_MIN, LATTICE_MAX_NODES = 2, 4096
+MAX_SEEDS = 64
+
+
+class _Fields:
+    """Field checks that name `source: field` in every message."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, field: str, problem: str):
+        raise ConfigError(f"{self.source}: {field} {problem}")
+
+    def table(self, field: str, value, keys: set[str]) -> dict:
+        if not isinstance(value, dict):
+            self.fail(field, f"must be a table, got {_shown(value)}")
+        unknown = sorted(set(value) - keys)
+        if unknown:
+            where = f"{field}." if field else ""
+            self.fail(where + unknown[0], f"is not a known key (known here: {', '.join(sorted(keys))})")
+        return value
+
+    def number(self, field: str, value, *, low: float | None = None, high: float | None = None,
+               low_open: bool = False, integer: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(field, f"must be a number, got {_shown(value)}")
+        if not math.isfinite(value):
+            self.fail(field, f"must be a finite number, got {value}")
+        if integer and value != int(value):
+            self.fail(field, f"must be a whole number, got {value}")
+        rng = _range(low, high, low_open) if low is not None or high is not None else ""
+        if low is not None and (value <= low if low_open else value < low):
+            self.fail(field, f"must be {rng}, got {value}")
+        if high is not None and value > high:
+            self.fail(field, f"must be {rng}, got {value}")
+        return int(value) if integer else float(value)
+
+    def vector(self, field: str, value, n: int | None = 3) -> tuple[float, ...]:
+        if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n):
+            count = f"{n} numbers" if n is not None else "a list of numbers"
+            self.fail(field, f"must be {count} like [0.1, 0.2, 0.3], got {_shown(value)}")
+        return tuple(self.number(f"{field}[{i}]", v) for i, v in enumerate(value))
+
+    def text(self, field: str, value, choices=None) -> str:
+        if not isinstance(value, str) or not value.strip():
+            self.fail(field, f"must be a non-empty string, got {_shown(value)}")
+        if choices is not None and value not in choices:
+            self.fail(field, f"must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+        return value
+
+    def flag(self, field: str, value) -> bool:
+        if not isinstance(value, bool):
+            self.fail(field, f"must be true or false, got {_shown(value)}")
+        return value
+
+
+def _range(low, high, low_open) -> str:
+    if low is not None and high is not None:
+        return f"in {'(' if low_open else '['}{low:g}, {high:g}]"
+    if low is not None:
+        return f"> {low:g}" if low_open else f">= {low:g}"
+    return f"<= {high:g}"
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+# --- reading ---------------------------------------------------------------------------------------
+
+
+def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None, check: bool = True) -> Config:
+    """Read a TOML config file into a Config (see the module docstring for the schema).
+
+    `auto` overrides `scene.auto`; `seeds` overrides `learning.seeds`. With `check`, the arm is
+    loaded and the scene checked (reach, visibility, depth). Raises ConfigError or
+    RobotModelError with one line naming the file and the field.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file {path} is a folder") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    if auto is not None:
+        data.setdefault("scene", {})
+        if isinstance(data["scene"], dict):
+            data["scene"]["auto"] = bool(auto)
+    return config_from_dict(data, source=path.name, base_dir=path.parent, seeds=seeds, check_scene=check)
+
+
+def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.PathLike | None = None,
+                     seeds=None, check_scene: bool = True) -> Config:
+    """A Config from the schema's nested dict (a parsed TOML file, or a saved map's header)."""
+    f = _Fields(source)
+    f.table("", data, set(SCHEMA))
+    sections = {name: f.table(name, data.get(name, {}), keys) for name, keys in SCHEMA.items()}
+    changes: dict = {}
+
+    arm = sections["arm"]
+    if "urdf" in arm:
+        changes["arm"] = _urdf(f, arm["urdf"], base_dir)
+    if "ee_link" in arm:
+        changes["ee_link"] = f.text("arm.ee_link", arm["ee_link"])
+    if "extension" in arm:
+        changes["extension"] = f.number("arm.extension", arm["extension"], low=-1e3, high=1e3)
+
+    lattice = sections["lattice"]
+    if "shape" in lattice:
+        changes["lattice_shape"] = _lattice(f, lattice["shape"])
+
+    changes["schedules"] = _schedules(f, sections["schedules"])
+
+    init = sections["init"]
+    init_values = {}
+    if "kind" in init:
+        init_values["kind"] = f.text("init.kind", init["kind"], INIT_KINDS)
+    if "a_range" in init:
+        init_values["a_range"] = f.number("init.a_range", init["a_range"], low=0, high=1e6)
+    for key in ("theta_low", "theta_high"):
+        if key in init:
+            init_values[key] = f.vector(f"init.{key}", init[key], None)
+    if init_values:
+        changes["init"] = _build(f, "init", InitConfig, **init_values)
+
+    learning = sections["learning"]
+    if "metric" in learning:
+        changes["metric"] = f.text("learning.metric", learning["metric"], METRICS)
+    if "max_theta_step" in learning:
+        value = learning["max_theta_step"]
+        if value is False:
+            changes["max_theta_step"] = None
+        elif value is True:
+            f.fail("learning.max_theta_step", "must be a number > 0 (radians) or false (unbounded), got true")
+        else:
+            changes["max_theta_step"] = f.number("learning.max_theta_step", value, low=0, low_open=True)
+    if "min_delta_v" in learning:
+        changes["min_delta_v"] = f.number("learning.min_delta_v", learning["min_delta_v"], low=0, high=1)
+    if "null_space" in learning:
+        from .config import NULL_SPACE_MODES
+
+        changes["null_space"] = f.text("learning.null_space", learning["null_space"], NULL_SPACE_MODES)
+    for key in ("null_space_gain", "midrange_gain"):
+        if key in learning:
+            changes[key] = f.number(f"learning.{key}", learning[key], low=0, high=1)
+    if seeds is None and "seeds" in learning:
+        seeds = learning["seeds"]
+        if isinstance(seeds, int) and not isinstance(seeds, bool):
+            seeds = [seeds]
+        if not isinstance(seeds, list) or not 1 <= len(seeds) <= MAX_SEEDS:
+            f.fail("learning.seeds", f"must be a list of 1 to {MAX_SEEDS} whole numbers >= 0, got {_shown(seeds)}")
+        seeds = [f.number(f"learning.seeds[{i}]", s, low=0, high=2**63 - 1, integer=True) for i, s in enumerate(seeds)]
+    if seeds is not None:
+        changes["seeds"] = tuple(seeds)
+
+    scene = sections["scene"]
+    auto = f.flag("scene.auto", scene["auto"]) if "auto" in scene else False
+    workspace, cameras = scene_from_dict(scene, source=source)
+    arm_model = None
+    if auto or check_scene:
+        arm_model = _load_arm(f, changes.get("arm", Config.arm), changes.get("ee_link", Config.ee_link))
+    if auto:
+        auto_box, auto_cameras = auto_scene(arm_model)
+        workspace = workspace if "workspace" in scene else auto_box
+        cameras = StereoPair(tuple(given if f"camera{i + 1}" in scene else derived for i, (given, derived)
+                                   in enumerate(zip(cameras.cameras, auto_cameras.cameras))))
+    config = _build(f, "config", Config, workspace=workspace, cameras=cameras, **changes)
+    if check_scene:
+        if config.init.theta_low is not None and len(config.init.theta_low) != arm_model.n_joints:
+            f.fail("init.theta_low", f"must have {arm_model.n_joints} values (one per joint), got {len(config.init.theta_low)}")
+        if config.init.theta_high is not None and len(config.init.theta_high) != arm_model.n_joints:
+            f.fail("init.theta_high", f"must have {arm_model.n_joints} values (one per joint), got {len(config.init.theta_high)}")
+        if not arm_model.last_segment_length + config.extension > 0:
+            f.fail("arm.extension", f"must be > {-arm_model.last_segment_length:.4g} (the last segment is "
+                                    f"{arm_model.last_segment_length:.4g} long), got {config.extension}")
+        try:
+            # An automatic box has been checked for reach by auto_scene already.
+            check_scene_fn(arm_model, config.workspace, config.cameras, field="scene.workspace",
+                           reach=not (auto and "workspace" not in scene))
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+    return config
+
+
+check_scene_fn = check_scene  # `check_scene` is also a keyword argument above
+
+
+def scene_from_dict(scene: dict, *, source: str = "config") -> tuple[WorkSpace, StereoPair]:
+    """The work space and cameras of a [scene] table; missing parts are the book's."""
+    f = _Fields(source)
+    f.table("scene", scene, SCHEMA["scene"])
+    workspace = WorkSpace()
+    if "workspace" in scene:
+        box = f.table("scene.workspace", scene["workspace"], {"low", "high"})
+        for key in ("low", "high"):
+            if key not in box:
+                f.fail(f"scene.workspace.{key}", "is missing (give both low and high)")
+        low, high = f.vector("scene.workspace.low", box["low"]), f.vector("scene.workspace.high", box["high"])
+        for axis, (lo, hi) in enumerate(zip(low, high)):
+            if not hi > lo:
+                f.fail(f"scene.workspace.high[{axis}]", f"must exceed low[{axis}] = {lo}, got {hi}")
+        workspace = WorkSpace(low, high)
+    cameras = list(BOOK_CAMERAS.cameras)
+    for i in range(2):
+        key = f"camera{i + 1}"
+        if key not in scene:
+            continue
+        field = f"scene.{key}"
+        cam = f.table(field, scene[key], CAMERA_KEYS)
+        for needed in ("position", "look_at"):
+            if needed not in cam:
+                f.fail(f"{field}.{needed}", "is missing")
+        values = {"position": f.vector(f"{field}.position", cam["position"]),
+                  "look_at": f.vector(f"{field}.look_at", cam["look_at"])}
+        if "focal_length" in cam:
+            values["focal_length"] = f.number(f"{field}.focal_length", cam["focal_length"], low=0, low_open=True)
+        if "up" in cam:
+            values["up"] = f.vector(f"{field}.up", cam["up"])
+        cameras[i] = _build(f, field, PinholeCamera, **values)
+    return workspace, StereoPair(tuple(cameras))
+
+
+def _urdf(f: _Fields, value, base_dir) -> str:
+    text = f.text("arm.urdf", value)
+    candidate = Path(text).expanduser()
+    if base_dir is not None and not candidate.is_absolute() and (Path(base_dir) / candidate).is_file():
+        return str(Path(base_dir) / candidate)
+    return text
+
+
+def _load_arm(f: _Fields, arm: str, ee_link: str) -> ArmModel:
+    try:
+        return ArmModel.from_urdf(arm, ee_link)
+    except RobotModelError as exc:
+        raise RobotModelError(f"{f.source}: arm: {exc}") from None
+
+
+def _lattice(f: _Fields, value) -> tuple[int, int, int]:
+    if not isinstance(value, list) or len(value) != 3:
+        f.fail("lattice.shape", f"must be three whole numbers like [7, 12, 4], got {_shown(value)}")
+    shape = tuple(f.number(f"lattice.shape[{i}]", n, low=LATTICE_MIN, high=64, integer=True)
+                  for i, n in enumerate(value))
+    nodes = shape[0] * shape[1] * shape[2]
+    if nodes > LATTICE_MAX_NODES:
+        f.fail("lattice.shape", f"must have at most {LATTICE_MAX_NODES} nodes in all, got {nodes}")
+    return shape
+
+
+def _schedules(f: _Fields, table: dict) -> Schedules:
+    base = Schedules()
+    t_max = f.number("schedules.t_max", table["t_max"], low=0, low_open=True) if "t_max" in table else None
+    out = {}
+    for name in SCHEDULE_NAMES:
+        current = getattr(base, name)
+        values = {"initial": current.initial, "final": current.final,
+                  "t_max": current.t_max if t_max is None else t_max}
+        if name in table:
+            entry = f.table(f"schedules.{name}", table[name], {"initial", "final", "t_max"})
+            high = 1.0 if name in ("eps", "eps_out") else 1e3
+            for key in ("initial", "final"):
+                if key in entry:
+                    values[key] = f.number(f"schedules.{name}.{key}", entry[key], low=0, high=high)
+            if "t_max" in entry:
+                values["t_max"] = f.number(f"schedules.{name}.t_max", entry["t_max"], low=0, low_open=True)
+        out[name] = _build(f, f"schedules.{name}", Schedule, values["initial"], values["final"], values["t_max"], name)
+    return _build(f, "schedules", Schedules, **out)
+
+
+def _build(f: _Fields, field: str, cls, *args, **kwargs):
+    """cls(...), with its own ValueError/ConfigError turned into one line naming the file."""
+    try:
+        return cls(*args, **kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{f.source}: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"{f.source}: {field}: {exc}") from None
+
+
+# --- writing ---------------------------------------------------------------------------------------
+
+
+def config_to_dict(config: Config) -> dict:
+    """The schema's nested dict for `config` (exact: floats survive JSON; TOML-compatible)."""
+    def camera(cam: PinholeCamera) -> dict:
+        return {"position": list(cam.position), "look_at": list(cam.look_at),
+                "focal_length": cam.focal_length, "up": list(cam.up)}
+
+    sch = config.schedules
+    schedules = {"t_max": sch.eps.t_max}
+    for name in SCHEDULE_NAMES:
+        s = getattr(sch, name)
+        schedules[name] = {"initial": s.initial, "final": s.final, "t_max": s.t_max}
+    init = {"kind": config.init.kind}
+    for key in ("a_range", "theta_low", "theta_high"):
+        value = getattr(config.init, key)
+        if value is not None:
+            init[key] = list(value) if isinstance(value, tuple) else value
+    return {
+        "arm": {"urdf": str(config.arm), "ee_link": config.ee_link, "extension": config.extension},
+        "scene": {"auto": False,
+                  "workspace": {"low": list(config.workspace.low), "high": list(config.workspace.high)},
+                  "camera1": camera(config.cameras.cameras[0]), "camera2": camera(config.cameras.cameras[1])},
+        "lattice": {"shape": list(config.lattice_shape)},
+        "schedules": schedules,
+        "init": init,
+        "learning": {"metric": config.metric,
+                     "max_theta_step": False if config.max_theta_step is None else config.max_theta_step,
+                     "min_delta_v": config.min_delta_v, "seeds": list(config.seeds),
+                     **{key: getattr(config, key) for key in _REDUNDANT}},
+    }
+
+
+def config_to_toml(config: Config) -> str:
+    """`config` as TOML text that `load_config` reads back to an equal Config."""
+    lines = []
+
+    def value(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        raise TypeError(type(v))
+
+    for section, table in config_to_dict(config).items():
+        lines.append(f"[{section}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in table.items())
+        lines.append("")
+    return "\n".join(lines)
