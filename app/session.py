@@ -280,6 +280,7 @@ class Session:
             started = time.perf_counter()
             try:
                 lrn.step(k)
+                lrn.check()  # a diverged network stops learning; raise so that the app says so
             except (ArithmeticError, RuntimeError) as exc:  # vmc.DivergenceError is a RuntimeError
                 self._running = False
                 self._plan.clear()

@@ -36,7 +36,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["auto_scene", "config_from_dict", "config_to_dict", "load_config", "scene_from_dict"]
+__all__ = ["auto_scene", "check_config", "config_from_dict", "config_to_dict", "config_to_toml", "load_config",
+           "merge_with_file", "scene_from_dict", "with_auto_scene"]
 
 SCHEDULE_NAMES = ("eps", "eps_out", "sigma", "sigma_out")
 SCHEMA = {
@@ -127,10 +128,12 @@ def _shown(value) -> str:
 # --- reading ---------------------------------------------------------------------------------------
 
 
-def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None, check: bool = True) -> Config:
+def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None, check: bool = True,
+                default_seeds=None) -> Config:
     """Read a TOML config file into a Config (see the module docstring for the schema).
 
-    `auto` overrides `scene.auto`; `seeds` overrides `learning.seeds`. With `check`, the arm is
+    `auto` overrides `scene.auto`; `seeds` overrides `learning.seeds`, `default_seeds` stands in
+    when the file gives none. With `check`, the arm is
     loaded and the scene checked (reach, visibility, depth). Raises ConfigError or
     RobotModelError with one line naming the file and the field.
     """
@@ -150,6 +153,9 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
         data.setdefault("scene", {})
         if isinstance(data["scene"], dict):
             data["scene"]["auto"] = bool(auto)
+    if seeds is None and default_seeds is not None and not (
+            isinstance(data.get("learning"), dict) and "seeds" in data["learning"]):
+        seeds = default_seeds
     return config_from_dict(data, source=path.name, base_dir=path.parent, seeds=seeds, check_scene=check)
 
 
@@ -230,19 +236,65 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
                                    in enumerate(zip(cameras.cameras, auto_cameras.cameras))))
     config = _build(f, "config", Config, workspace=workspace, cameras=cameras, **changes)
     if check_scene:
-        if config.init.theta_low is not None and len(config.init.theta_low) != arm_model.n_joints:
-            f.fail("init.theta_low", f"must have {arm_model.n_joints} values (one per joint), got {len(config.init.theta_low)}")
-        if config.init.theta_high is not None and len(config.init.theta_high) != arm_model.n_joints:
-            f.fail("init.theta_high", f"must have {arm_model.n_joints} values (one per joint), got {len(config.init.theta_high)}")
-        if not arm_model.last_segment_length + config.extension > 0:
-            f.fail("arm.extension", f"must be > {-arm_model.last_segment_length:.4g} (the last segment is "
-                                    f"{arm_model.last_segment_length:.4g} long), got {config.extension}")
-        try:
-            # An automatic box has been checked for reach by auto_scene already.
-            check_scene_fn(arm_model, config.workspace, config.cameras, field="scene.workspace",
-                           reach=not (auto and "workspace" not in scene))
-        except ConfigError as exc:
-            raise ConfigError(f"{source}: {exc}") from None
+        check_config(config, source, arm=arm_model, reach=not (auto and "workspace" not in scene))
+    return config
+
+
+TOML_NAMES = {"theta_low": "init.theta_low", "theta_high": "init.theta_high", "extension": "arm.extension",
+              "workspace": "scene.workspace"}
+FLAG_NAMES = {"theta_low": "--theta-low", "theta_high": "--theta-high", "extension": "--extension",
+              "workspace": "work space"}
+
+
+def check_config(config: Config, source: str = "config", *, arm: ArmModel | None = None, reach: bool = True,
+                 names: dict[str, str] = TOML_NAMES) -> None:
+    """Check what needs the arm: joint counts, the extension, and the scene (reach, sight, depth)."""
+    f = _Fields(source)
+    if arm is None:
+        arm = _load_arm(f, config.arm, config.ee_link)
+    for key in ("theta_low", "theta_high"):
+        value = getattr(config.init, key)
+        if value is not None and len(value) != arm.n_joints:
+            f.fail(names[key], f"must have {arm.n_joints} values (one per joint), got {len(value)}")
+    if not arm.last_segment_length + config.extension > 0:
+        f.fail(names["extension"], f"must be > {-arm.last_segment_length:.4g} (the last segment is "
+                                   f"{arm.last_segment_length:.4g} long), got {config.extension}")
+    try:
+        check_scene_fn(arm, config.workspace, config.cameras, field=names["workspace"], reach=reach)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def with_auto_scene(config: Config) -> Config:
+    """`config` with the work space and cameras derived from its arm's reach (`auto_scene`)."""
+    arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link)
+    workspace, cameras = auto_scene(arm)
+    return config.replace(workspace=workspace, cameras=cameras)
+
+
+def merge_with_file(path: str | os.PathLike, overrides: dict, *, schedule_values: dict | None = None,
+                    t_max: float | None = None, auto: bool | None = None, seeds=None,
+                    default_seeds=None) -> Config:
+    """The config file at `path`, with `overrides` (Config fields given on the command line) on top.
+
+    `schedule_values` (e.g. {"eps_initial": 0.8}) and `t_max` change the file's schedules value by
+    value; `auto` overrides scene.auto, `seeds` learning.seeds (`default_seeds` if the file has
+    none). The result is checked as a file is.
+    """
+    config = load_config(path, auto=auto, seeds=seeds, check=False, default_seeds=default_seeds)
+    sch = config.schedules
+    if schedule_values or t_max is not None:
+        fields = {}
+        for name in SCHEDULE_NAMES:
+            s = getattr(sch, name)
+            fields[name] = Schedule(schedule_values.get(f"{name}_initial", s.initial) if schedule_values else s.initial,
+                                    schedule_values.get(f"{name}_final", s.final) if schedule_values else s.final,
+                                    s.t_max if t_max is None else t_max, name)
+        sch = Schedules(**fields)
+    config = config.replace(schedules=sch, **overrides)
+    if auto and ({"arm", "ee_link"} & set(overrides)):
+        config = with_auto_scene(config)  # the scene of the arm given on the command line
+    check_config(config, Path(path).name, names=FLAG_NAMES if overrides else TOML_NAMES)
     return config
 
 

@@ -124,7 +124,7 @@ def check_scene(arm: ArmModel, workspace: WorkSpace, cameras: StereoPair, field:
     if fraction > MAX_UNREACHABLE:
         raise ConfigError(
             f"the arm cannot reach {100 * fraction:.0f} % of the {field} {workspace.low}..{workspace.high} "
-            f"(e.g. {tuple(round(float(x), 3) for x in worst)}); shrink or move it, or use the automatic scene")
+            f"(e.g. {tuple(round(float(x), 3) for x in worst)}); shrink or move it, or let vmc derive one (--auto-scene, or scene.auto = true)")
 
 
 def horizontal_reach(arm: ArmModel, samples: int = 20_000) -> float:

@@ -1,0 +1,203 @@
+"""Bad input of every kind gets one clear line naming the problem; divergence is caught and said.
+
+The cases here are the rows of docs/bad-input.md (with tests/test_config_file.py for TOML fields
+and tests/test_persistence.py for map files).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vmc import ArmModel, Config, DivergenceError, InitConfig, Learner, RobotModelError
+from vmc.cli import main
+
+# --- URDF files ---------------------------------------------------------------------------------
+
+HEAD = '<?xml version="1.0"?>\n<robot name="bad">\n'
+LINKS = '<link name="a"/><link name="b"/><link name="c"/>\n'
+
+
+def _joint(name, parent, child, kind="revolute", axis="0 0 1", limit=True):
+    lim = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if limit else ""
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="0 0 0.1"/><axis xyz="{axis}"/>{lim}</joint>\n')
+
+
+BAD_URDFS = [
+    ("not XML", "this is not a robot", "c", r"malformed URDF .*bad\.urdf"),
+    ("unclosed tag", HEAD + LINKS + "<joint name='j'", "c", r"malformed URDF"),
+    ("a kinematic loop", HEAD + LINKS + _joint("j1", "a", "b") + _joint("j2", "b", "c") + _joint("j3", "c", "b"),
+     "c", r"not a tree: link 'b' has two parent joints \('j1', 'j3'\), a kinematic loop"),
+    ("no such end-effector link", HEAD + LINKS + _joint("j1", "a", "b") + _joint("j2", "b", "c"), "hand",
+     r"end-effector link 'hand' not in URDF 'bad' \(links: \['a', 'b', 'c'\]\)"),
+    ("no movable joint", HEAD + LINKS + _joint("j1", "a", "b", "fixed") + _joint("j2", "b", "c", "fixed"), "c",
+     r"no movable joint on the chain from 'a' to 'c'"),
+    ("a floating joint", HEAD + LINKS + _joint("j1", "a", "b", "floating", limit=False) + _joint("j2", "b", "c"), "c",
+     r"joint 'j1' of type 'floating' on the chain to 'c' is not supported"),
+    ("a zero joint axis", HEAD + LINKS + _joint("j1", "a", "b", axis="0 0 0") + _joint("j2", "b", "c"), "c",
+     r"zero or invalid axis|malformed URDF"),
+]
+
+
+@pytest.mark.parametrize("what, text, ee_link, message", BAD_URDFS, ids=[c[0] for c in BAD_URDFS])
+def test_bad_urdfs_are_refused_with_the_problem_named(tmp_path, what, text, ee_link, message):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text + ("</robot>\n" if text.startswith(HEAD) and "<joint name='j'" not in text else ""))
+    with pytest.raises(RobotModelError, match=message) as info:
+        ArmModel.from_urdf(path, ee_link)
+    assert "\n" not in str(info.value)
+
+
+def test_a_missing_urdf_file_is_named(tmp_path):
+    with pytest.raises(RobotModelError, match="URDF file not found: .*missing.urdf"):
+        ArmModel.from_urdf(tmp_path / "missing.urdf")
+
+
+# --- the command line ----------------------------------------------------------------------------
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+BAD_FLAGS = [
+    (["--lattice", "1x12x4"], None),  # see below: runs, a 1-wide lattice is a legal (if poor) lattice
+    (["--lattice", "0x12x4"], "expected three sizes >= 1 like 7x12x4, got '0x12x4'"),
+    (["--seeds", "0"], "must be >= 1, got 0"),
+    (["--steps", "-5"], "must be >= 0, got -5"),
+    (["--eps-initial", "nan"], "must be finite, got 'nan'"),
+    (["--eps-initial", "1.5"], "eps must lie in [0, 1] (a step size), got 1.5 -> 0.005"),
+    (["--sigma-out-initial", "1", "--sigma-out-final", "0"], "sigma_out: initial and final must both be > 0, or both 0"),
+    (["--t-max", "0"], "eps t_max must be > 0, got 0.0"),
+    (["--a-range", "-1"], "init a_range must be >= 0, got -1.0"),
+    (["--theta-low", "0,0"], "--theta-low must have 3 values (one per joint), got 2"),
+    (["--extension", "-0.5"], "--extension must be > -0.33 (the last segment is 0.33 long), got -0.5"),
+    (["--max-theta-step", "-1"], "max_theta_step must be > 0, got -1.0"),
+    (["--urdf", "nowhere.urdf"], "URDF file not found: nowhere.urdf"),
+    (["--config", "nowhere.toml"], "config file not found: nowhere.toml"),
+    (["--steps", "100", "--extend-at", "200"], "--extend-at 200 lies beyond --steps 100"),
+]
+
+
+@pytest.mark.parametrize("flags, message", [c for c in BAD_FLAGS if c[1] is not None])
+def test_bad_flags_get_one_line_and_status_2(flags, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(["curve", "--out", "out", "--quiet", "--no-plot"] + flags, capsys)
+    assert code == 2
+    assert err.startswith("vmc: error: ") and err.count("\n") == 1, err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_a_book_scene_the_arm_cannot_reach_points_to_auto_scene(capsys, tmp_path):
+    from test_urdf_any import SLIDER_URDF
+
+    urdf = tmp_path / "slider.urdf"
+    urdf.write_text(SLIDER_URDF)
+    code, _, err = _run(["curve", "--out", str(tmp_path / "o"), "--urdf", str(urdf), "--ee-link", "tool"], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert "the arm cannot reach" in err and "--auto-scene" in err
+
+
+def test_save_final_and_reach_from_the_command_line(capsys, tmp_path):
+    path = tmp_path / "m.npz"
+    code, out, err = _run(["curve", "--out", str(tmp_path / "o"), "--steps", "200", "--seeds", "2", "--lattice",
+                           "4x6x3", "--eval-every", "100", "--eval-targets", "50", "--no-plot", "--quiet",
+                           "--save-final", str(path)], capsys)
+    assert code == 0 and str(path) in out and path.is_file()
+    code, out, err = _run(["reach", "--map", str(path), "0.3", "0.1", "0.1", "--network", "1"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert "200 steps, seed 1" in lines[0] and "inside the work space" in lines[1]
+    assert [line.split(":")[0].strip() for line in lines[2:]] == ["gross move", "correction 1", "correction 2"]
+    errors = [float(line.rsplit("error", 1)[1]) for line in lines[2:]]
+    from vmc.persistence import load_learner
+
+    expected = load_learner(path).reach([0.3, 0.1, 0.1], corrections=2, network=1)["errors"]
+    np.testing.assert_allclose(errors, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["reach", "--map", "MAP", "0.3", "0.1"], "the following arguments are required: X"),
+    (["reach", "--map", "MAP", "0.3", "zero", "0.1"], "expected a number, got 'zero'"),
+    (["reach", "--map", "MAP", "0.3", "nan", "0.1"], "must be finite, got 'nan'"),
+    (["reach", "--map", "MAP", "0.3", "0.1", "0.1", "--network", "3"], "--network 3: the map has 1 network(s), 0..0"),
+    (["reach", "--map", "MAP", "0.3", "2", "0.1"], "target [0.3, 2.0, 0.1] is not seen by both cameras"),
+    (["reach", "--map", "NOPE", "0.3", "0.1", "0.1"], "map file not found"),
+    (["reach", "--map", "CUT", "0.3", "0.1", "0.1"], "is truncated or corrupted"),
+])
+def test_bad_reach_input(argv, message, capsys, tmp_path):
+    from vmc.persistence import save_learner
+
+    good = save_learner(Learner(Config(lattice_shape=(3, 4, 2))), tmp_path / "m.npz")
+    (tmp_path / "cut.npz").write_bytes(good.read_bytes()[:300])
+    paths = {"MAP": str(good), "NOPE": str(tmp_path / "nope.npz"), "CUT": str(tmp_path / "cut.npz")}
+    code, _, err = _run([paths.get(a, a) for a in argv], capsys)
+    assert code == 2 and err.startswith("vmc: error: ") and err.count("\n") == 1, err
+    assert message in err
+
+
+# --- divergence ---------------------------------------------------------------------------------
+
+SMALL = Config(lattice_shape=(3, 4, 2), seeds=(0, 1))
+
+
+def test_nan_in_the_state_is_divergence_at_once_and_freezes_that_network():
+    learner = Learner(SMALL)
+    learner.step(20)
+    learner.A[1, :] = np.nan  # network 1 (seed 1) is damaged
+    frozen = [a.copy() for a in (learner.w[1], learner.theta[1])]
+    learner.step(10)
+    assert learner.diverged_at.tolist() == [-1, 20]
+    assert np.array_equal(learner.w[1], frozen[0]) and np.array_equal(learner.theta[1], frozen[1])
+    assert np.all(np.isfinite(learner.w[0])) and learner.t == 30  # network 0 learns on
+    with pytest.raises(DivergenceError, match=r"learning diverged \(seed 1 at step 20\)") as info:
+        learner.check()
+    assert info.value.seeds == [1] and info.value.steps == [20] and "\n" not in str(info.value)
+
+
+def test_exploding_a_is_divergence_and_nothing_changes_in_that_step():
+    learner = Learner(Config(lattice_shape=(3, 4, 2), init=InitConfig(kind="book", a_range=1e12)))
+    before = [x.copy() for x in (learner.w, learner.theta, learner.A)]
+    learner.step(5)
+    assert learner.diverged_at.tolist() == [0]
+    for a, b in zip(before, (learner.w, learner.theta, learner.A)):
+        assert np.array_equal(a, b)
+
+
+def test_the_command_line_says_which_seed_diverged_and_at_which_step(capsys, tmp_path):
+    path = tmp_path / "good.npz"
+    path.write_bytes(b"an old good map")
+    code, out, err = _run(["curve", "--out", str(tmp_path / "o"), "--steps", "100", "--seeds", "1",
+                           "--lattice", "3x4x2", "--init", "book", "--a-range", "1e12", "--eval-every", "50",
+                           "--eval-targets", "20", "--no-plot", "--quiet", "--save-final", str(path)], capsys)
+    assert code == 1
+    assert "diverged (stopped learning): seed 0 at step 0" in out
+    assert err == f"vmc: error: learning diverged (seed 0 at step 0); not saving {path}\n"
+    assert path.read_bytes() == b"an old good map"  # nothing already saved is touched
+
+
+def test_the_app_stops_says_so_and_reset_recovers():
+    from app.session import Session
+
+    session = Session("arm3", 0, eval_targets=20)
+    try:
+        with session._lock:
+            session.learner.step(10)
+            session.learner.A[0, :] = np.nan
+        session.step(5)
+        snap = session.snapshot()
+        assert not snap.running
+        assert "learning stopped: learning diverged (seed 0 at step 10)" in snap.message
+        session.run()  # Run again: stops again at once, with the same message
+        session.step(1)
+        assert "at step 10" in session.snapshot().message and session.learner.t == 10 + 5 + 1 - 0
+        session.reset()
+        assert not session.learner.diverged.any() and session.learner.t == 0
+        session.step(3)
+        assert session.learner.t == 3
+    finally:
+        session.close()
