@@ -108,7 +108,7 @@ def smoothness(thetas: np.ndarray, targets: np.ndarray | None = None) -> Smoothn
 
 def plot_stroboscope(learner: Learner, trace: PathTrace, path: str | os.PathLike, every: int = 1,
                      title: str | None = None) -> None:
-    """Draw the arm at every `every`-th path point over one another (Fig. 11.10), side and top view."""
+    """Draw the arm at every `every`-th path point over one another (Fig. 11.10): 3-D and in the arm's plane."""
     try:
         import matplotlib
     except ImportError:
@@ -130,18 +130,22 @@ def plot_stroboscope(learner: Learner, trace: PathTrace, path: str | os.PathLike
         ax3.plot(*corners[[a, b]].T, color="0.6", lw=0.7)
     for pts, c in zip(joints, colours):
         ax3.plot(*pts.T, color=c, lw=1.2, alpha=0.8)
-        ax2.plot(pts[:, 0], pts[:, 1], color=c, lw=1.0, alpha=0.8)
     ax3.plot(*trace.targets[[0, -1]].T, color="tab:red", ls="--", lw=1)
     ax3.plot(*trace.positions.T, color="tab:red", lw=1.5)
     ax3.set_xlabel("x"), ax3.set_ylabel("y"), ax3.set_zlabel("z")
     ax3.set_box_aspect(np.ptp(np.concatenate([joints.reshape(-1, 3), corners]), axis=0) + 1e-9)
     ax3.set_title("the arm along the diagonal (colour: position on the path)", fontsize=9)
-    low, high = learner.config.workspace.low, learner.config.workspace.high
-    ax2.plot([low[0], high[0], high[0], low[0], low[0]], [low[1], low[1], high[1], high[1], low[1]], color="0.6", lw=0.7)
-    ax2.plot(trace.positions[:, 0], trace.positions[:, 1], color="tab:red", lw=1.5)
+    # Side view in each pose's own vertical plane (distance from the base axis, height): the
+    # posture the learned map chose, drawn one over another like the book's stroboscope.
+    radial = np.hypot(joints[..., 0], joints[..., 1])
+    for r, pts, c in zip(radial, joints, colours):
+        ax2.plot(r, pts[:, 2], color=c, lw=1.0, alpha=0.8)
+        ax2.plot(r[-1:], pts[-1:, 2], "o", color=c, ms=2)
+    low, high = np.asarray(learner.config.workspace.low), np.asarray(learner.config.workspace.high)
+    ax2.axhspan(low[2], high[2], color="0.92", zorder=0)
     ax2.set_aspect("equal")
-    ax2.set_xlabel("x"), ax2.set_ylabel("y")
-    ax2.set_title("seen from above", fontsize=9)
+    ax2.set_xlabel("distance from the base axis"), ax2.set_ylabel("z")
+    ax2.set_title("each pose in its own vertical plane (grey: the work space's heights)", fontsize=9)
     s = smoothness(trace.thetas, trace.targets)
     fig.suptitle(title or f"{arm.name}: {learner.t} learning steps, {trace.corrections} correction(s); "
                  f"largest jump {s.max_jump:.3f} rad = {s.ratio:.1f}× the median", fontsize=10)
