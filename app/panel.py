@@ -48,8 +48,10 @@ class Panel:
         with gui.add_folder("Arm"):
             self.extend_button = gui.add_button("Extend last segment", icon=viser.Icon.ARROWS_MAXIMIZE)
             self.restore_button = gui.add_button("Restore segment", icon=viser.Icon.ARROWS_MINIMIZE)
+            self.trace_button = gui.add_button("Trace the diagonal", icon=viser.Icon.LINE)
             self.extend_button.on_click(lambda _: self._do(session.extend))
             self.restore_button.on_click(lambda _: self._do(session.restore))
+            self.trace_button.on_click(lambda _: self._do(session.trace_diagonal))
         with gui.add_folder("Positioning error"):
             self.plot = gui.add_uplot(data=_plot_data(session.snapshot()), series=_SERIES,
                                       scales={"x": {"time": False}, "y": {"distr": 3}},

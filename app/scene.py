@@ -74,6 +74,11 @@ class Scene:
         self.final = scene.add_icosphere("/final", radius=0.009, color=FINAL, visible=False)
         self.moves = scene.add_line_segments("/moves", np.zeros((1, 2, 3), np.float32), (120, 120, 120),
                                              thickness=1.5, thickness_units="screen", visible=False)
+        # "Trace the diagonal": the path's targets and where the end effector went along it.
+        self.path_targets = scene.add_line_segments("/path/targets", np.zeros((1, 2, 3), np.float32), (150, 150, 150),
+                                                    thickness=1.5, thickness_units="screen", visible=False)
+        self.path = scene.add_line_segments("/path/reached", np.zeros((1, 2, 3), np.float32), (150, 40, 170),
+                                            thickness=3.0, thickness_units="screen", visible=False)
         self._add_cameras(world.cameras)
 
     def _add_cameras(self, cameras) -> None:
@@ -121,6 +126,11 @@ class Scene:
                 self._update_view(plane, drawing, seg, nodes, hi)
 
     def _update_markers(self, snap) -> None:
+        for handle, points in ((self.path, snap.path), (self.path_targets, snap.path_targets)):
+            ok = points is not None and len(points) > 1 and np.all(np.isfinite(points))
+            handle.visible = bool(ok)
+            if ok:
+                handle.points = np.stack([points[:-1], points[1:]], 1).astype(np.float32)
         shown = snap.target is not None
         for handle, point in ((self.target, snap.target), (self.gross, snap.gross), (self.final, snap.final)):
             ok = point is not None and np.all(np.isfinite(point))

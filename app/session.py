@@ -18,12 +18,14 @@ import time
 import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
+from vmc.paths import smoothness, trace_diagonal
 
 from .history import ErrorHistory
 
 ROBOTS = ("arm3", "arm5")
 BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
 SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
+TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +75,8 @@ class Snapshot:
     extended: bool
     book: bool  # the "Reproduce the book" run is under way
     message: str
+    path: np.ndarray | None = None  # (M, 3) end effector along a traced path ("Trace the diagonal")
+    path_targets: np.ndarray | None = None  # (M, 3) the path's targets
 
 
 class Session:
@@ -95,6 +99,7 @@ class Session:
         self._generation = self._arm_version = 0
         self._message = ""
         self._reach_target: np.ndarray | None = None
+        self._trace = None  # (PathTrace, start time) while "Trace the diagonal" plays
         self._install(self._build(robot, seed), robot, seed)
         self._thread = threading.Thread(target=self._loop, name="vmc-learner", daemon=True)
         self._thread.start()
@@ -115,6 +120,7 @@ class Session:
         self._plan: dict[int, str] = {}
         self._generation += 1
         self._arm_version += 1
+        self._trace = None
         self._evaluate()
 
     def reset(self, robot: str | None = None, seed: int | None = None) -> None:
@@ -215,6 +221,17 @@ class Session:
                 self._after_steps()
             return self._reach()
 
+    def trace_diagonal(self, points: int = 50) -> str:
+        """Move along the work space's diagonal with the learned map (Fig. 11.10), no learning.
+
+        The arm is then shown stepping along the path for TRACE_SECONDS; returns the smoothness line.
+        """
+        with self._lock:
+            trace = trace_diagonal(self.learner, n=points)
+            self._trace = (trace, time.monotonic())
+            self._message = "diagonal: " + smoothness(trace.thetas, trace.targets).line()
+            return self._message
+
     def close(self) -> None:
         self._stop.set()
         self._wake.set()
@@ -227,7 +244,13 @@ class Session:
             lrn = self.learner
             reach = self._reach() if self._reach_target is not None else None
             pose = target = gross = final = winner = target_u = seen_gross = seen_final = None
-            if reach is not None:
+            path = path_targets = None
+            trace = self._tracing()
+            if trace is not None:
+                (trace, i), path, path_targets = trace, trace[0].positions, trace[0].targets
+                pose, target, final, winner = trace.thetas[i], trace.targets[i], trace.positions[i], int(trace.winners[i])
+                target_u, seen_final = lrn.world.look(target), lrn.world.look(final)
+            elif reach is not None:
                 pose, target, gross, final = reach.thetas[-1], reach.target, reach.positions[0], reach.positions[-1]
                 winner, target_u, seen_gross, seen_final = reach.winner, reach.target_u, reach.seen[0], reach.seen[-1]
             elif lrn.last is not None:
@@ -245,7 +268,20 @@ class Session:
                 schedules=self._schedules, schedule_values=lrn.schedule_values(),
                 running=self._running, speed=self._speed, rate=self._rate(),
                 extended=lrn.extended, book=bool(self._plan), message=self._message,
+                path=path, path_targets=path_targets,
             )
+
+    def _tracing(self):
+        """(trace, index of the point shown) while a traced path plays, else None (lock held)."""
+        if self._trace is None:
+            return None
+        trace, started = self._trace
+        elapsed = time.monotonic() - started
+        if elapsed > TRACE_SECONDS + TRACE_HOLD:
+            self._trace = None
+            return None
+        i = min(len(trace.thetas) - 1, int(elapsed / TRACE_SECONDS * len(trace.thetas)))
+        return trace, i
 
     # --- the learner thread -----------------------------------------------------------------
 

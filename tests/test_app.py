@@ -172,6 +172,26 @@ def test_reaching_uses_the_map_without_learning(app):
     assert "outside the work space" in app.panel.reach_text.content
 
 
+def test_trace_the_diagonal_plays_the_learned_path(app):
+    from vmc.paths import trace_diagonal
+
+    app.session.step(300)
+    t = app.session.learner.t
+    click(app.panel.trace_button)
+    expected = trace_diagonal(app.session.learner, n=50)
+    assert app.session.learner.t == t  # tracing tests the map, it does not train it
+    snap = app.session.snapshot()
+    np.testing.assert_allclose(snap.path, expected.positions)
+    np.testing.assert_allclose(snap.path_targets[[0, -1]], [app.session.learner.config.workspace.low,
+                                                            app.session.learner.config.workspace.high])
+    assert any(np.allclose(snap.pose, th) for th in expected.thetas)  # the arm is drawn on the path
+    assert "largest joint-angle jump" in snap.message
+    app.push()
+    assert app.scene.path.visible and len(app.scene.path.points) == 49
+    app.session.reset()
+    assert app.session.snapshot().path is None
+
+
 def test_learn_while_reaching_trains_at_the_target(app):
     app.panel.learn_toggle.value = True
     try:
