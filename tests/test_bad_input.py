@@ -64,8 +64,9 @@ def _run(argv, capsys):
 
 
 BAD_FLAGS = [
-    (["--lattice", "1x12x4"], None),  # see below: runs, a 1-wide lattice is a legal (if poor) lattice
-    (["--lattice", "0x12x4"], "expected three sizes >= 1 like 7x12x4, got '0x12x4'"),
+    (["--lattice", "1x12x4"], "expected three sizes >= 2 like 7x12x4, got '1x12x4'"),
+    (["--lattice", "0x12x4"], "expected three sizes >= 2 like 7x12x4, got '0x12x4'"),
+    (["--lattice", "7x12"], "expected three sizes >= 2 like 7x12x4, got '7x12'"),
     (["--seeds", "0"], "must be >= 1, got 0"),
     (["--steps", "-5"], "must be >= 0, got -5"),
     (["--eps-initial", "nan"], "must be finite, got 'nan'"),

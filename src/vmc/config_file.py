@@ -240,7 +240,7 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
     return config
 
 
-TOML_NAMES = {"theta_low": "init.theta_low", "theta_high": "init.theta_high", "extension": "arm.extension",
+TOML_NAMES = {"arm": "arm", "theta_low": "init.theta_low", "theta_high": "init.theta_high", "extension": "arm.extension",
               "workspace": "scene.workspace"}
 FLAG_NAMES = {"theta_low": "--theta-low", "theta_high": "--theta-high", "extension": "--extension",
               "workspace": "work space"}
@@ -251,7 +251,7 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
     """Check what needs the arm: joint counts, the extension, and the scene (reach, sight, depth)."""
     f = _Fields(source)
     if arm is None:
-        arm = _load_arm(f, config.arm, config.ee_link)
+        arm = _load_arm(f, config.arm, config.ee_link, names.get("arm"))
     for key in ("theta_low", "theta_high"):
         value = getattr(config.init, key)
         if value is not None and len(value) != arm.n_joints:
@@ -267,7 +267,7 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
 
 def with_auto_scene(config: Config) -> Config:
     """`config` with the work space and cameras derived from its arm's reach (`auto_scene`)."""
-    arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link)
+    arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link, None)
     workspace, cameras = auto_scene(arm)
     return config.replace(workspace=workspace, cameras=cameras)
 
@@ -344,11 +344,11 @@ def _urdf(f: _Fields, value, base_dir) -> str:
     return text
 
 
-def _load_arm(f: _Fields, arm: str, ee_link: str) -> ArmModel:
+def _load_arm(f: _Fields, arm: str, ee_link: str, field: str | None = "arm") -> ArmModel:
     try:
         return ArmModel.from_urdf(arm, ee_link)
     except RobotModelError as exc:
-        raise RobotModelError(f"{f.source}: arm: {exc}") from None
+        raise RobotModelError(f"{f.source}: {field + ': ' if field else ''}{exc}") from None
 
 
 def _lattice(f: _Fields, value) -> tuple[int, int, int]:
