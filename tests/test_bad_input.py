@@ -202,3 +202,20 @@ def test_the_app_stops_says_so_and_reset_recovers():
         assert session.learner.t == 3
     finally:
         session.close()
+
+
+def test_flags_given_override_the_config_file():
+    from pathlib import Path
+
+    from vmc.cli import build_parser, config_from_args
+
+    example = str(Path(__file__).resolve().parents[1] / "examples" / "big_arm.toml")
+    parser = build_parser()
+    args = parser.parse_args(["curve", "--out", "x", "--config", example, "--lattice", "4x6x3", "--eps-initial", "0.8"])
+    config = config_from_args(args, tuple(range(8)))
+    assert config.lattice_shape == (4, 6, 3) and config.schedules.eps.initial == 0.8
+    assert config.seeds == (0, 1, 2)  # the file's, as --seeds was not given
+    assert config.workspace.high == (1.25, 0.875, 0.575) and config.extension == 0.125  # the file's
+    args = parser.parse_args(["curve", "--out", "x", "--config", example, "--seeds", "2", "--t-max", "5000"])
+    config = config_from_args(args, (0, 1))
+    assert config.seeds == (0, 1) and config.schedules.sigma_out.t_max == 5000

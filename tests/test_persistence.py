@@ -174,7 +174,7 @@ def test_truncated_files_are_refused(tmp_path, saved, keep):
     cut = tmp_path / "cut.npz"
     cut.write_bytes(data[:int(len(data) * keep)] if isinstance(keep, float) else data[:keep])
     message = _load_error(cut)
-    assert "truncated or corrupted" in message or "not a vmc map" in message
+    assert ("is empty" if keep == 0 else "is truncated or corrupted (File is not a zip file)") in message
 
 
 def test_flipped_bytes_in_the_arrays_are_caught(tmp_path, saved):

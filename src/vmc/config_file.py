@@ -113,11 +113,14 @@ class _Fields:
 
 
 def _range(low, high, low_open) -> str:
+    def fmt(x) -> str:
+        return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
     if low is not None and high is not None:
-        return f"in {'(' if low_open else '['}{low:g}, {high:g}]"
+        return f"in {'(' if low_open else '['}{fmt(low)}, {fmt(high)}]"
     if low is not None:
-        return f"> {low:g}" if low_open else f">= {low:g}"
-    return f"<= {high:g}"
+        return f"> {fmt(low)}" if low_open else f">= {fmt(low)}"
+    return f"<= {fmt(high)}"
 
 
 def _shown(value) -> str:
@@ -219,7 +222,7 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
             seeds = [seeds]
         if not isinstance(seeds, list) or not 1 <= len(seeds) <= MAX_SEEDS:
             f.fail("learning.seeds", f"must be a list of 1 to {MAX_SEEDS} whole numbers >= 0, got {_shown(seeds)}")
-        seeds = [f.number(f"learning.seeds[{i}]", s, low=0, high=2**63 - 1, integer=True) for i, s in enumerate(seeds)]
+        seeds = [f.number(f"learning.seeds[{i}]", s, low=0, high=2**32 - 1, integer=True) for i, s in enumerate(seeds)]
     if seeds is not None:
         changes["seeds"] = tuple(seeds)
 

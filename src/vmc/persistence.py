@@ -274,6 +274,8 @@ def read_map(path: str | os.PathLike) -> tuple[dict, str, dict[str, np.ndarray]]
         raw = path.read_bytes()
     except OSError as exc:
         raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
+    if not raw:
+        raise MapFileError(f"{path} is empty (not a vmc map)")
     if not raw.startswith(b"PK"):
         raise MapFileError(f"{path} is not a vmc map (not an .npz archive)")
     try:
