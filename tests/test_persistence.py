@@ -285,3 +285,29 @@ def test_list_maps(tmp_path, trained):
     (tmp_path / "notes.txt").write_text("x")
     assert list_maps(tmp_path) == ["a.npz", "b.npz"]
     assert list_maps(tmp_path / "missing") == []
+
+
+def test_helper_state_and_moved_cameras_round_trip(tmp_path):
+    """A redundant arm's learned helpers (if this vmc has them), noisy sensors and moved cameras."""
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(Config)}
+    changes = {}
+    if "sensors" in fields:
+        from vmc.sensors import SensorModel
+
+        changes["sensors"] = (SensorModel(pixels=512, noise_std=0.5), None)
+    learner = Learner(Config(arm="arm5", lattice_shape=(3, 4, 2), seeds=(0, 1), **changes))
+    learner.step(100)
+    if hasattr(learner.world, "shift_camera"):
+        learner.world.shift_camera(0, dx=0.01, yaw_deg=1.0)
+    loaded = load_learner(save_learner(learner, tmp_path / "arm5"))
+    assert loaded.world.cameras == learner.world.cameras
+    learner.step(50)
+    loaded.step(50)
+    _assert_same_state(learner, loaded)
+    for name, value in vars(learner).items():  # helper objects' arrays too (e.g. redundancy.B)
+        if hasattr(value, "__dict__") and not dataclasses.is_dataclass(value) and name not in ("world", "last"):
+            for sub, array in vars(value).items():
+                if isinstance(array, np.ndarray):
+                    assert np.array_equal(array, getattr(getattr(loaded, name), sub), equal_nan=True), f"{name}.{sub}"

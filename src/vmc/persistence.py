@@ -100,8 +100,9 @@ def learner_state(learner: Learner) -> tuple[dict[str, np.ndarray], dict]:
     """The learner's state: (arrays, JSON values), keyed by attribute name.
 
     Every ndarray attribute of the learner is state (w, theta, A, metric, counters, ...), and so
-    is every array or plain value held by its helper objects (e.g. the redundant arm's learned
-    Jacobians, `redundancy.B`), keyed "helper.name". Plain values go through `encode`.
+    is every array, generator or plain value held by its helper objects (e.g. the redundant arm's
+    learned Jacobians, `redundancy.B`), keyed "helper.name"; their methods are wiring and are
+    rebuilt with the learner. Plain values go through `encode`.
     """
     arrays, values = {}, {}
     for name, value in vars(learner).items():
@@ -116,8 +117,8 @@ def learner_state(learner: Learner) -> tuple[dict[str, np.ndarray], dict]:
                 key = f"{name}.{sub}"
                 if isinstance(sub_value, np.ndarray):
                     arrays[key] = sub_value
-                elif isinstance(sub_value, np.random.Generator):
-                    values[key] = {"__generator__": sub_value.bit_generator.state}
+                elif callable(sub_value) and not isinstance(sub_value, np.random.Generator):
+                    continue  # wiring (e.g. a bound world.move), rebuilt with the learner
                 else:
                     values[key] = encode(sub_value, where=f"learner.{key}")
     for name in CORE_STATE:
@@ -199,7 +200,8 @@ def save_learner(learner: Learner, path: str | os.PathLike, *, allow_diverged: b
 
 
 def encode(value, where: str = "value"):
-    """A JSON-ready form of `value`: numbers, text, None, lists, tuples, dicts and vmc dataclasses."""
+    """A JSON-ready form of `value`: numbers, text, None, lists, tuples, dicts, generators (their
+    state) and vmc dataclasses."""
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, (int, np.integer)):
@@ -212,6 +214,8 @@ def encode(value, where: str = "value"):
         return [encode(v, where) for v in value]
     if isinstance(value, dict) and all(isinstance(k, str) for k in value):
         return {"__dict__": {k: encode(v, where) for k, v in value.items()}}
+    if isinstance(value, np.random.Generator):
+        return {"__generator__": value.bit_generator.state}
     if isinstance(value, np.ndarray) and value.size <= 10_000:
         return {"__array__": encode(value.tolist(), where), "dtype": value.dtype.str}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
