@@ -1,25 +1,95 @@
-"""Command line: `python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5] [--seed 0] [--run]`."""
+"""Command line of the visualiser.
+
+    python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5] [--seed 0] [--run]
+                  [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene]
+                  [--maps DIR] [--view-only]
+
+`--urdf` (with `--ee-link`) and/or `--config` add a custom robot to the robot dropdown and start
+with it; `--auto-scene` derives its work space and cameras from its reach. A bad value is one line
+on stderr and exit status 2.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from pathlib import Path
 
-from .session import ROBOTS
+from .session import ROBOTS, SEED_MAX
+
+PROG = "python -m app"
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m app", description="Live web visualiser of the vmc learner.")
-    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 opens it to the network)")
+    parser = argparse.ArgumentParser(prog=PROG, description="Live web visualiser of the vmc learner.")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (0.0.0.0 opens it to the network: see --view-only)")
     parser.add_argument("--port", type=int, default=8080, help="port (0 picks a free one; a busy one moves up)")
-    parser.add_argument("--robot", choices=ROBOTS, default="arm3", help="which arm to learn")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the network (>= 0)")
+    parser.add_argument("--robot", choices=ROBOTS, default=None,
+                        help="which bundled arm to start with (default arm3, or the custom robot if given)")
+    parser.add_argument("--seed", type=int, default=0, help=f"seed of the network (0..{SEED_MAX})")
     parser.add_argument("--run", action="store_true", help="start learning at once")
+    robot = parser.add_argument_group("any robot (docs/any-robot.md)")
+    robot.add_argument("--urdf", default=None, metavar="PATH",
+                       help="a URDF of a serial chain: an extra entry in the robot dropdown, started with")
+    robot.add_argument("--ee-link", default=None, metavar="NAME",
+                       help="the end-effector link of --urdf (default end_effector)")
+    robot.add_argument("--config", default=None, metavar="FILE",
+                       help="a TOML file with the arm, scene, lattice and schedules (examples/*.toml); "
+                            "--urdf/--ee-link override its arm")
+    robot.add_argument("--auto-scene", action="store_true",
+                       help="derive the work space and the cameras from the custom arm's reach")
+    parser.add_argument("--maps", default="maps", metavar="DIR",
+                        help="the folder Save and Load use (created when first needed; default ./maps); "
+                             "the page can name files in it, nothing else")
+    parser.add_argument("--view-only", action="store_true",
+                        help="visitors only watch: every control is disabled and refused by the server")
     args = parser.parse_args(argv)
-    if args.seed < 0:
-        parser.error(f"--seed must be >= 0, got {args.seed}")
+    if not 0 <= args.seed <= SEED_MAX:
+        parser.error(f"--seed must be in 0..{SEED_MAX}, got {args.seed}")
     if not 0 <= args.port <= 65535:
         parser.error(f"--port must be in 0..65535, got {args.port}")
+    if args.ee_link is not None and args.urdf is None and args.config is None:
+        parser.error("--ee-link needs --urdf (or --config)")
+    if args.auto_scene and args.urdf is None and args.config is None:
+        parser.error("--auto-scene needs --urdf or --config")
+    if os.path.exists(args.maps) and not os.path.isdir(args.maps):
+        parser.error(f"--maps {args.maps} is not a folder")
     return args
+
+
+def custom_robot(args) -> tuple[str, object] | None:
+    """(name, Config) of the robot --urdf / --config describe, checked; None if neither is given.
+
+    Raises vmc.ConfigError or RobotModelError (ValueErrors) with one line naming the problem.
+    """
+    from vmc import Config
+    from vmc.config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
+
+    if args.urdf is None and args.config is None:
+        return None
+    overrides = {}
+    if args.urdf is not None:
+        overrides["arm"] = args.urdf
+        overrides["ee_link"] = args.ee_link or "end_effector"
+    elif args.ee_link is not None:
+        overrides["ee_link"] = args.ee_link
+    if args.config is not None:
+        config = merge_with_file(args.config, overrides, auto=True if args.auto_scene else None, seeds=(args.seed,))
+        source = Path(args.config).name
+    else:
+        config = Config(arm=args.urdf, ee_link=overrides["ee_link"], seeds=(args.seed,))
+        if args.auto_scene:
+            config = with_auto_scene(config)
+            check_config(config, "--auto-scene", reach=False, names=FLAG_NAMES)
+        else:
+            check_config(config, f"arm {os.path.basename(args.urdf)}", names=FLAG_NAMES)
+        source = None
+    name = Path(str(config.arm)).stem
+    if name in ROBOTS:  # a config file for a bundled arm: keep both entries apart
+        name = f"{name} ({source or 'custom'})"
+    return name, config
 
 
 def main(argv=None) -> None:
@@ -27,7 +97,16 @@ def main(argv=None) -> None:
     from .server import serve
 
     args = parse_args(argv)
-    serve(host=args.host, port=args.port, robot=args.robot, seed=args.seed, run=args.run)
+    try:
+        custom = custom_robot(args)
+    except (ValueError, OSError) as exc:  # ConfigError and RobotModelError are ValueErrors
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"{PROG}: error: {text}", file=sys.stderr)
+        raise SystemExit(2) from None
+    robots = dict([custom]) if custom else None
+    robot = args.robot or (custom[0] if custom else "arm3")
+    serve(host=args.host, port=args.port, robot=robot, seed=args.seed, run=args.run, robots=robots,
+          maps_dir=args.maps, view_only=args.view_only)
 
 
 if __name__ == "__main__":

@@ -1,21 +1,32 @@
-"""The control panel: buttons, schedules, speed, robot and seed, error plot, camera pictures, reaching.
+"""The control panel: buttons, schedules, speed, robot and seed, error plot, camera pictures, reaching,
+camera nudges, saved maps, and the options of the next network.
 
 Callbacks are small closures that call one `Session` command each (the session takes its lock);
-errors from bad input go to the status line as one sentence. `Panel.update(snapshot)` is called
-by the push loop and only writes to display elements.
+errors from bad input go to the status line as one sentence, and the input shows the session's
+value again. Every control is registered through `Panel._on`, which refuses to act on a view-only
+page (the controls are also disabled there, but a disabled handle still fires its callbacks when
+a client or Python sets it). `Panel.update(snapshot)` is called by the push loop and only writes
+to display elements.
+
+Map names from the browser are plain file names, checked by `vmc.persistence.safe_map_path`
+against the maps folder: nothing a browser sends reads or writes anywhere else.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 import viser
 
 from vmc import ConfigError
+from vmc.persistence import MapFileError, list_maps, safe_map_path
 
 from .picture import picture_size, render
-from .session import ROBOTS, SCHEDULE_FIELDS, Reach, Session
+from .session import SCHEDULE_FIELDS, Reach, Session
 
 SPEED_MAX = 4.0  # the speed slider is log10(steps/s); its top end means "as fast as it goes"
 SCHEDULE_LABELS = {"eps": "ε", "eps_out": "ε'", "sigma": "σ", "sigma_out": "σ'"}
@@ -23,6 +34,11 @@ SCHEDULE_RANGES = {"eps": (0.0, 1.0, 0.005), "eps_out": (0.0, 1.0, 0.005),
                    "sigma": (0.0, 6.0, 0.01), "sigma_out": (0.0, 6.0, 0.01)}
 PICTURE_PERIOD = 0.2  # s between panel picture updates (the 3-D views update at the push rate)
 DRAG_START = (0.3, 0.0, 0.12)
+NO_MAPS = "(no maps yet)"
+MAPS_PERIOD = 2.0  # s between re-reading the maps folder
+SENSOR_CHOICES = {"ideal": "ideal (no pixels)", "center": "pixel centres", "centroid": "sub-pixel centroid"}
+MAP_CHOICES = {"lattice": "Kohonen lattice (book)", "gas": "neural gas"}
+NUDGE_START = ((0.02, 0.0, 0.0), (2.0, 0.0))  # (dx, dy, dz), (yaw°, pitch°)
 
 
 def speed_from_slider(value: float) -> float | None:
@@ -33,32 +49,42 @@ def speed_from_slider(value: float) -> float | None:
 class Panel:
     """All GUI elements and their callbacks."""
 
-    def __init__(self, server: viser.ViserServer, session: Session, frames):
+    def __init__(self, server: viser.ViserServer, session: Session, frames, *, maps_dir: str | os.PathLike = "maps",
+                 view_only: bool = False):
         self.server, self.session, self.frames = server, session, frames
+        self.maps_dir = Path(maps_dir)
+        self.view_only = bool(view_only)
+        self.controls: list = []  # every handle that changes state (disabled on a view-only page)
+        self.refused = 0  # callbacks refused because the page is view-only
         self.error = ""  # the last refused input, shown in the status line
-        self._synced_schedules = session.snapshot().schedules
+        snap = session.snapshot()
+        self._synced_schedules = snap.schedules
+        self._synced = (snap.robots, snap.robot, snap.seed, snap.options, snap.speed)
         self._syncing = False
         self._quiet = False
         self._picture_time = 0.0
         self._picture_key = None
+        self._maps_time = 0.0
         gui = server.gui
         self.status = gui.add_markdown("starting…")
         with gui.add_folder("Learning"):
             self._learning_controls(gui)
         with gui.add_folder("Arm"):
-            self.extend_button = gui.add_button("Extend last segment", icon=viser.Icon.ARROWS_MAXIMIZE)
-            self.restore_button = gui.add_button("Restore segment", icon=viser.Icon.ARROWS_MINIMIZE)
-            self.trace_button = gui.add_button("Trace the diagonal", icon=viser.Icon.LINE)
-            self.extend_button.on_click(lambda _: self._do(session.extend))
-            self.restore_button.on_click(lambda _: self._do(session.restore))
-            self.trace_button.on_click(lambda _: self._do(session.trace_diagonal))
+            self.extend_button = self._control(gui.add_button("Extend last segment", icon=viser.Icon.ARROWS_MAXIMIZE))
+            self.restore_button = self._control(gui.add_button("Restore segment", icon=viser.Icon.ARROWS_MINIMIZE))
+            self.trace_button = self._control(gui.add_button("Trace the diagonal", icon=viser.Icon.LINE))
+            self._on_click(self.extend_button, lambda _: self._do(session.extend))
+            self._on_click(self.restore_button, lambda _: self._do(session.restore))
+            self._on_click(self.trace_button, lambda _: self._do(session.trace_diagonal))
+        with gui.add_folder("Nudge camera 2"):
+            self._camera_controls(gui)
         with gui.add_folder("Positioning error"):
             self.plot = gui.add_uplot(data=_plot_data(session.snapshot()), series=_SERIES,
                                       scales={"x": {"time": False}, "y": {"distr": 3}},
                                       legend={"show": True}, aspect=1.6)
         with gui.add_folder("Camera views"):
-            self.show_crosses = gui.add_checkbox("θ_r crosses + error lines", False)
-            self.show_tripods = gui.add_checkbox("Jacobian tripods", False)
+            self.show_crosses = self._control(gui.add_checkbox("θ_r crosses + error lines", False))
+            self.show_tripods = self._control(gui.add_checkbox("Jacobian tripods", False))
             self.pictures = [gui.add_image(np.zeros(picture_size(f)[::-1] + (3,), np.uint8), label=f"camera {i + 1}",
                                            format="jpeg", jpeg_quality=90)
                              for i, f in enumerate(frames)]
@@ -66,28 +92,103 @@ class Panel:
             self._reach_controls(gui)
         with gui.add_folder("Schedules", expand_by_default=True):
             self._schedule_controls(gui)
+        with gui.add_folder("Next network (at Reset)", expand_by_default=False):
+            self._option_controls(gui)
+        with gui.add_folder("Maps", expand_by_default=False):
+            self._map_controls(gui)
+        if self.view_only:
+            for handle in self.controls:
+                handle.disabled = True
 
     # --- building -----------------------------------------------------------------------------
 
+    def _control(self, handle):
+        """Register a control; on a view-only page an input a client changes anyway is set back."""
+        self.controls.append(handle)
+        if self.view_only and not isinstance(handle, viser.GuiButtonHandle):
+            initial = handle.value
+
+            def put_back(_, handle=handle, initial=initial) -> None:
+                if not self._syncing and handle.value != initial:
+                    handle.value = initial
+            handle.on_update(put_back)
+        return handle
+
+    def _guard(self, callback):
+        """`callback`, refusing to act on a view-only page (the server side of the disabled controls)."""
+        def guarded(event):
+            if self.view_only:
+                self.refused += 1
+                return None
+            return callback(event)
+        return guarded
+
+    def _on_click(self, handle, callback) -> None:
+        handle.on_click(self._guard(callback))
+
+    def _on_update(self, handle, callback) -> None:
+        handle.on_update(self._guard(callback))
+
     def _learning_controls(self, gui) -> None:
         s = self.session
-        self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
-        self.run_button = gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY)
-        self.pause_button = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
-        self.speed = gui.add_slider("Steps/s (log10)", min=0.0, max=SPEED_MAX, step=0.25, initial_value=SPEED_MAX,
-                                    marks=((0, "1"), (1, "10"), (2, "100"), (3, "1k"), (4, "max")))
-        self.robot = gui.add_dropdown("Robot", ROBOTS, initial_value=s.robot)
-        self.seed = gui.add_number("Seed", initial_value=s.seed, min=0, step=1)
-        self.reset_button = gui.add_button("Reset", icon=viser.Icon.REFRESH)
-        self.book_button = gui.add_button("Reproduce the book", icon=viser.Icon.BOOK)
-        self.step_button.on_click(lambda _: self._do(s.step, 1))
-        self.run_button.on_click(lambda _: self._do(s.run))
-        self.pause_button.on_click(lambda _: self._do(s.pause))
-        self.speed.on_update(lambda e: self._do(s.set_speed, speed_from_slider(e.target.value)))
-        self.robot.on_update(lambda e: self._do(s.reset, robot=e.target.value))
-        self.seed.on_update(lambda e: self._do(s.reset, seed=e.target.value))
-        self.reset_button.on_click(lambda _: self._do(s.reset, robot=self.robot.value, seed=self.seed.value))
-        self.book_button.on_click(lambda _: self._do(s.reproduce_book))
+        c = self._control
+        self.step_button = c(gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT))
+        self.run_button = c(gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY))
+        self.pause_button = c(gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE))
+        self.speed = c(gui.add_slider("Steps/s (log10)", min=0.0, max=SPEED_MAX, step=0.25, initial_value=SPEED_MAX,
+                                      marks=((0, "1"), (1, "10"), (2, "100"), (3, "1k"), (4, "max"))))
+        self.robot = c(gui.add_dropdown("Robot", s.robots, initial_value=s.robot))
+        self.seed = c(gui.add_number("Seed", initial_value=s.seed, min=0, step=1))
+        self.reset_button = c(gui.add_button("Reset", icon=viser.Icon.REFRESH))
+        self.book_button = c(gui.add_button("Reproduce the book", icon=viser.Icon.BOOK))
+        self._on_click(self.step_button, lambda _: self._do(s.step, 1))
+        self._on_click(self.run_button, lambda _: self._do(s.run))
+        self._on_click(self.pause_button, lambda _: self._do(s.pause))
+        self._on_update(self.speed, lambda e: self._set_speed(e.target.value))
+        self._on_update(self.robot, lambda e: None if self._syncing else self._do(s.reset, robot=e.target.value))
+        self._on_update(self.seed, lambda e: None if self._syncing else self._do(s.reset, seed=e.target.value))
+        self._on_click(self.reset_button, lambda _: self._do(s.reset, robot=self.robot.value, seed=self.seed.value))
+        self._on_click(self.book_button, lambda _: self._do(s.reproduce_book))
+
+    def _camera_controls(self, gui) -> None:
+        s = self.session
+        shift, turn = NUDGE_START
+        self.nudge_shift = self._control(gui.add_vector3("Move dx, dy, dz", shift, step=0.005))
+        self.nudge_turn = self._control(gui.add_vector2("Turn yaw°, pitch°", turn, step=0.5))
+        self.nudge_button = self._control(gui.add_button("Nudge camera 2", icon=viser.Icon.CAMERA))
+        self.restore_cameras_button = self._control(gui.add_button("Restore cameras", icon=viser.Icon.CAMERA_OFF))
+        self._on_click(self.nudge_button, lambda _: self.nudge())
+        self._on_click(self.restore_cameras_button, lambda _: self._do(s.restore_cameras))
+
+    def _option_controls(self, gui) -> None:
+        opt = self.session.snapshot().options
+        c = self._control
+        self.sensor = c(gui.add_dropdown("Camera sensors", tuple(SENSOR_CHOICES.values()),
+                                         initial_value=SENSOR_CHOICES[opt.sensor]))
+        self.pixels = c(gui.add_number("Pixels across", initial_value=opt.pixels, min=2, step=1))
+        self.noise = c(gui.add_number("Image noise (px)", initial_value=opt.noise_px, min=0.0, step=0.1))
+        self.relearn = c(gui.add_checkbox("Fast re-learning", opt.relearn))
+        self.input_map = c(gui.add_dropdown("Input map", tuple(MAP_CHOICES.values()),
+                                            initial_value=MAP_CHOICES[opt.input_map]))
+        self.options_text = gui.add_markdown("")
+        sensors = {v: k for k, v in SENSOR_CHOICES.items()}
+        maps = {v: k for k, v in MAP_CHOICES.items()}
+        self._on_update(self.sensor, lambda e: self._set_option(sensor=sensors.get(e.target.value, e.target.value)))
+        self._on_update(self.pixels, lambda e: self._set_option(pixels=e.target.value))
+        self._on_update(self.noise, lambda e: self._set_option(noise_px=e.target.value))
+        self._on_update(self.relearn, lambda e: self._set_option(relearn=bool(e.target.value)))
+        self._on_update(self.input_map, lambda e: self._set_option(input_map=maps.get(e.target.value, e.target.value)))
+
+    def _map_controls(self, gui) -> None:
+        c = self._control
+        self.map_name = c(gui.add_text("Map name", "my-map", hint="a plain file name, saved in the maps folder"))
+        self.save_button = c(gui.add_button("Save map", icon=viser.Icon.DEVICE_FLOPPY))
+        self.load_button = c(gui.add_button("Load map", icon=viser.Icon.FOLDER_OPEN))
+        names = self._list_maps()
+        self.map_list = c(gui.add_dropdown("Saved maps", names or (NO_MAPS,)))
+        self._on_click(self.save_button, lambda _: self.save_map(self.map_name.value))
+        self._on_click(self.load_button, lambda _: self.load_map(self.map_name.value))
+        self._on_update(self.map_list, lambda e: self._pick_map(e.target.value))
 
     def _schedule_controls(self, gui) -> None:
         sch = self.session.snapshot().schedules
@@ -96,27 +197,30 @@ class Panel:
             lo, hi, step = SCHEDULE_RANGES[field]
             for end in ("initial", "final"):
                 key = f"{field}_{end}"
-                handle = gui.add_slider(f"{SCHEDULE_LABELS[field]} {end}", min=lo, max=hi, step=step,
-                                        initial_value=getattr(getattr(sch, field), end))
-                handle.on_update(lambda e, key=key: self._set_schedule(key, e.target.value))
+                handle = self._control(gui.add_slider(f"{SCHEDULE_LABELS[field]} {end}", min=lo, max=hi, step=step,
+                                                      initial_value=getattr(getattr(sch, field), end)))
+                self._on_update(handle, lambda e, key=key: self._set_schedule(key, e.target.value))
                 self.schedule_inputs[key] = handle
-        self.t_max = gui.add_number("t_max", initial_value=sch.eps.t_max, min=1, step=100)
-        self.t_max.on_update(lambda e: self._set_schedule("t_max", e.target.value))
+        self.t_max = self._control(gui.add_number("t_max", initial_value=sch.eps.t_max, min=1, step=100))
+        self._on_update(self.t_max, lambda e: self._set_schedule("t_max", e.target.value))
         self.schedule_values = gui.add_markdown("")
 
     def _reach_controls(self, gui) -> None:
-        self.reach_toggle = gui.add_checkbox("Reach for the dragged target", False)
-        self.learn_toggle = gui.add_checkbox("Learn while reaching", False)
-        self.reach_text = gui.add_markdown("Drag the gizmo in the scene: the arm reaches for it with the learned map.")
+        self.reach_toggle = self._control(gui.add_checkbox("Reach for the dragged target", False))
+        self.learn_toggle = self._control(gui.add_checkbox("Learn while reaching", False))
+        self.reach_text = gui.add_markdown("Drag the gizmo in the scene: the arm reaches for it with the learned map."
+                                           if not self.view_only else "View-only page: the target cannot be dragged.")
+        ws = self.session.learner.config.workspace
+        start = DRAG_START if ws.contains(np.array(DRAG_START)) else tuple(float(v) for v in
+                                                                            (np.array(ws.low) + ws.high) / 2)
+        # A view-only page has no gizmo to drag (transform controls cannot be disabled in viser).
         self.drag = self.server.scene.add_transform_controls(
-            "/drag", scale=0.12, disable_rotations=True, position=DRAG_START, line_width=2.0)
-        self.server.scene.add_icosphere("/drag/ball", radius=0.01, color=(230, 30, 40))
-        self.reach_toggle.on_update(
-            lambda e: None if self._quiet else self.reach_to(self.drag.position if e.target.value else None))
-
-        @self.drag.on_update
-        def _(event) -> None:
-            self.reach_to(event.target.position)
+            "/drag", scale=0.12 * ws.length / 0.7, disable_rotations=True, position=start, line_width=2.0,
+            visible=not self.view_only, disable_axes=self.view_only, disable_sliders=self.view_only)
+        self.server.scene.add_icosphere("/drag/ball", radius=0.01 * ws.length / 0.7, color=(230, 30, 40))
+        self._on_update(self.reach_toggle,
+                        lambda e: None if self._quiet else self.reach_to(self.drag.position if e.target.value else None))
+        self._on_update(self.drag, lambda e: self.reach_to(e.target.position))
 
     # --- callbacks ----------------------------------------------------------------------------
 
@@ -125,10 +229,16 @@ class Panel:
         try:
             result = command(*args, **kwargs)
         except (ConfigError, ValueError) as exc:
-            self.error = str(exc).splitlines()[0]
+            self.error = _first_line(exc)
+            self._refused()
             return None
         self.error = ""
         return result
+
+    def _refused(self) -> None:
+        """After a refused value: show the session's values in the inputs again (next update)."""
+        self._synced_schedules = None
+        self._synced = None
 
     def _set_schedule(self, key: str, value: float) -> None:
         if self._syncing:
@@ -138,8 +248,87 @@ class Panel:
         else:
             self._do(self.session.set_schedules, **{key: value})
 
+    def _set_speed(self, value) -> None:
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= SPEED_MAX):
+            self.error = f"speed must lie in 0..{SPEED_MAX:g} on the slider (log10 steps/s), got {value}"
+            self._refused()
+            return
+        self._do(self.session.set_speed, speed_from_slider(value))
+
+    def _set_option(self, **change) -> None:
+        if self._syncing:
+            return
+        self._do(self.session.set_options, **change)
+
+    def nudge(self):
+        """Move camera 2 by the panel's (dx, dy, dz) and turn it by (yaw°, pitch°)."""
+        values = tuple(self.nudge_shift.value) + tuple(self.nudge_turn.value)
+        return self._do(self.session.shift_camera, 1, *values)
+
+    # --- saved maps ---------------------------------------------------------------------------
+
+    def _map_path(self, name) -> Path:
+        """The checked path of map `name` (a plain file name) inside the maps folder."""
+        return safe_map_path(self.maps_dir, name)
+
+    def _hide_folder(self, message: str) -> str:
+        """A message without the server's own path of the maps folder (visitors need not see it)."""
+        for root in {str(self.maps_dir.resolve()), str(self.maps_dir)}:
+            message = message.replace(root + os.sep, "").replace(root, "maps folder")
+        return message
+
+    def save_map(self, name):
+        """Save the current network as `name` in the maps folder (created when first needed)."""
+        try:
+            path = self._map_path(name)
+            self.maps_dir.mkdir(parents=True, exist_ok=True)
+            written = self.session.save_map(path)
+        except (MapFileError, ConfigError, ValueError, OSError) as exc:
+            self.error = self._hide_folder(_first_line(exc))
+            return None
+        self.error = ""
+        self._refresh_maps(select=written.name)
+        return written
+
+    def load_map(self, name):
+        """Load map `name` from the maps folder; a bad name or file is one line and changes nothing."""
+        try:
+            path = self._map_path(name)
+            learner = self.session.load_map(path)
+        except (MapFileError, ConfigError, ValueError, OSError) as exc:
+            self.error = self._hide_folder(_first_line(exc))
+            return None
+        self.error = ""
+        return learner
+
+    def _pick_map(self, name: str) -> None:
+        if not self._syncing and name != NO_MAPS:
+            self.map_name.value = name
+
+    def _list_maps(self) -> tuple[str, ...]:
+        try:
+            return tuple(list_maps(self.maps_dir))
+        except OSError:
+            return ()
+
+    def _refresh_maps(self, select: str | None = None) -> None:
+        names = self._list_maps() or (NO_MAPS,)
+        self._maps_time = time.monotonic()
+        if names == tuple(self.map_list.options) and (select is None or self.map_list.value == select):
+            return
+        self._syncing = True
+        try:
+            self.map_list.options = names
+            if select in names:
+                self.map_list.value = select
+        finally:
+            self._syncing = False
+
     def reach_to(self, xyz) -> Reach | None:
         """Reach for xyz with the learned map (what dragging the target does); None stops reaching."""
+        if self.view_only:
+            self.refused += 1
+            return None
         if xyz is not None and not np.allclose(self.drag.position, xyz):
             self.drag.position = tuple(float(v) for v in xyz)  # when called from Python, move the gizmo too
         if xyz is not None and not self.reach_toggle.value:
@@ -157,13 +346,18 @@ class Panel:
         values = " · ".join(f"{SCHEDULE_LABELS[f]} = {snap.schedule_values[f]:.4g}" for f in SCHEDULE_FIELDS)
         self.schedule_values.content = f"now (t = {snap.t}): {values}"
         self.plot.data = _plot_data(snap)
-        self.run_button.disabled = snap.running
-        self.pause_button.disabled = not snap.running
+        self.run_button.disabled = snap.running or self.view_only
+        self.pause_button.disabled = not snap.running or self.view_only
         if self.reach_toggle.value:
             self.reach_text.content = reach_text(snap.reach)
+        self.options_text.content = (f"Now: {snap.options.describe()} next; this network: "
+                                     f"{'neural gas' if snap.input_map == 'gas' else 'Kohonen lattice'}"
+                                     + (", camera 2 moved" if snap.cameras_moved else "") + ". Press Reset to apply.")
         self._sync_inputs(snap)
+        if time.monotonic() - self._maps_time >= MAPS_PERIOD:
+            self._refresh_maps()
         key = (snap.t, snap.generation, snap.arm_version, self.show_crosses.value, self.show_tripods.value,
-               None if snap.reach is None else tuple(snap.reach.target))
+               None if snap.reach is None else tuple(snap.reach.target), snap.cameras, self.frames)
         now = time.monotonic()
         if key != self._picture_key and now - self._picture_time >= PICTURE_PERIOD:
             self._picture_key, self._picture_time = key, now
@@ -171,8 +365,10 @@ class Panel:
                 handle.image = render(drawing, frame, f"camera {i + 1}: lattice at t = {snap.t}")
 
     def _sync_inputs(self, snap) -> None:
-        """Show schedules set elsewhere (a book run, another tab) without re-sending them."""
-        if snap.schedules == self._synced_schedules:
+        """Show values set elsewhere (a book run, a loaded map, another tab, a refused input)
+        without re-sending them to the session."""
+        synced = (snap.robots, snap.robot, snap.seed, snap.options, snap.speed)
+        if snap.schedules == self._synced_schedules and synced == self._synced:
             return
         self._syncing = True
         try:
@@ -180,9 +376,26 @@ class Panel:
                 field, end = key.rsplit("_", 1)
                 handle.value = getattr(getattr(snap.schedules, field), end)
             self.t_max.value = snap.schedules.eps.t_max
+            if tuple(self.robot.options) != snap.robots:
+                self.robot.options = snap.robots
+            self.robot.value = snap.robot
+            self.seed.value = snap.seed
+            self.speed.value = SPEED_MAX if snap.speed is None else min(SPEED_MAX, max(0.0, math.log10(snap.speed)))
+            opt = snap.options
+            self.sensor.value = SENSOR_CHOICES[opt.sensor]
+            self.pixels.value = opt.pixels
+            self.noise.value = opt.noise_px
+            self.relearn.value = opt.relearn
+            self.input_map.value = MAP_CHOICES[opt.input_map]
         finally:
             self._syncing = False
         self._synced_schedules = snap.schedules
+        self._synced = synced
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def status_line(snap, error: str = "") -> str:
@@ -214,15 +427,17 @@ _SERIES = (
     {"label": "1 correction", "stroke": "#1e9e3c", "width": 1.5},
     {"label": "extend", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#d62728", "fill": "#d62728"}},
     {"label": "restore", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#555", "fill": "#555"}},
+    {"label": "camera", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#3c78c8", "fill": "#3c78c8"}},
 )
+MARK_KINDS = ("extend", "restore", "camera")
 
 
 def _plot_data(snap) -> tuple[np.ndarray, ...]:
-    """(steps, gross, corrected, extension marks, restore marks); marks sit on the first point after a change."""
+    """(steps, gross, corrected, and one series per kind of change); marks sit on the first point after a change."""
     steps, gross, corrected = snap.history
-    marks = {kind: np.full(len(steps), np.nan) for kind in ("extend", "restore")}
+    marks = {kind: np.full(len(steps), np.nan) for kind in MARK_KINDS}
     for step, kind in snap.marks:
         idx = np.flatnonzero(steps == step)
-        if len(idx):
+        if len(idx) and kind in marks:
             marks[kind][idx[-1]] = corrected[idx[-1]]
-    return steps, gross, corrected, marks["extend"], marks["restore"]
+    return (steps, gross, corrected) + tuple(marks[kind] for kind in MARK_KINDS)

@@ -30,12 +30,15 @@ def box_edges(low, high) -> np.ndarray:
     return corners[np.array(pairs)]
 
 
+BOOK_LENGTH = 0.7  # the book's work space's longest edge: other scenes scale the drawing by length / this
+
+
 class CameraPlane:
     """Where a camera's 2-D view is drawn in 3-D: camera-local points on the frustum's image plane."""
 
-    def __init__(self, frame: ViewFrame):
+    def __init__(self, frame: ViewFrame, half_width: float = PLANE_HALF_WIDTH):
         self.frame = frame
-        self.depth = PLANE_HALF_WIDTH * frame.focal_length / frame.half_width
+        self.depth = half_width * frame.focal_length / frame.half_width
 
     @property
     def frustum_scale(self) -> float:
@@ -52,12 +55,15 @@ class CameraPlane:
 
 
 class Scene:
-    """Owns every 3-D scene node; `update` redraws from a snapshot."""
+    """Owns every 3-D scene node; `update` redraws from a snapshot.
 
-    def __init__(self, server: viser.ViserServer, world, lattice_shape, workspace):
+    The frustums, their image planes and the work-space box follow the snapshot's world: a nudged
+    camera, or a loaded map (or another robot) with its own work space, cameras, lattice shape or
+    input map, re-poses them in place (`set_world`).
+    """
+
+    def __init__(self, server: viser.ViserServer, world, lattice_shape, workspace, input_map: str = "lattice"):
         self.server = server
-        self.views = ViewBuilder(world.cameras, workspace, lattice_shape)
-        self.planes = [CameraPlane(f) for f in self.views.frames]
         self.urdf: ViserUrdf | None = None
         self.urdf_model = None  # the yourdfpy.URDF shown
         self.arm_version = -1
@@ -65,10 +71,11 @@ class Scene:
         scene.set_up_direction("+z")
         scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                        cell_color=(215, 215, 215), section_color=(170, 170, 170))
-        scene.add_line_segments("/workspace", box_edges(workspace.low, workspace.high), (90, 90, 90),
-                                thickness=2.0, thickness_units="screen")
-        scene.add_label("/workspace/label", "work space", position=(workspace.high[0], workspace.low[1], workspace.high[2]),
-                        font_screen_scale=0.8)
+        self.box = scene.add_line_segments("/workspace", box_edges(workspace.low, workspace.high), (90, 90, 90),
+                                           thickness=2.0, thickness_units="screen")
+        self.box_label = scene.add_label("/workspace/label", "work space",
+                                         position=(workspace.high[0], workspace.low[1], workspace.high[2]),
+                                         font_screen_scale=0.8)
         self.target = scene.add_icosphere("/target", radius=0.012, color=TARGET, visible=False)
         self.gross = scene.add_icosphere("/gross", radius=0.009, color=GROSS, visible=False)
         self.final = scene.add_icosphere("/final", radius=0.009, color=FINAL, visible=False)
@@ -79,27 +86,50 @@ class Scene:
                                                     thickness=1.5, thickness_units="screen", visible=False)
         self.path = scene.add_line_segments("/path/reached", np.zeros((1, 2, 3), np.float32), (150, 40, 170),
                                             thickness=3.0, thickness_units="screen", visible=False)
+        self.world_key = None
+        self._setup(world.cameras, workspace, lattice_shape, input_map)
         self._add_cameras(world.cameras)
 
+    def _setup(self, cameras, workspace, lattice_shape, input_map) -> None:
+        self.world_key = (cameras, workspace, tuple(lattice_shape), input_map)
+        self.scale = workspace.length / BOOK_LENGTH
+        self.views = ViewBuilder(cameras, workspace, lattice_shape, edges=input_map == "lattice")
+        self.planes = [CameraPlane(f, PLANE_HALF_WIDTH * self.scale) for f in self.views.frames]
+
+    def set_world(self, cameras, workspace, lattice_shape, input_map: str = "lattice") -> None:
+        """Follow the world: re-pose the frustums, resize their image planes, redraw the box."""
+        old = self.world_key
+        self._setup(cameras, workspace, lattice_shape, input_map)
+        if old is None or old[1] != workspace:
+            self.box.points = box_edges(workspace.low, workspace.high).astype(np.float32)
+            self.box_label.position = (workspace.high[0], workspace.low[1], workspace.high[2])
+        for frustum, cam, plane, handles in zip(self.frustums, cameras.cameras, self.planes,
+                                                zip(self.nodes, self.highlights)):
+            T = cam.T_world_camera_opencv
+            frustum.fov, frustum.aspect, frustum.scale = plane.frame.fov, plane.frame.aspect, plane.frustum_scale
+            frustum.wxyz, frustum.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
+            handles[0].point_size = NODE_SIZE * self.scale
+            handles[1].point_size = 2.5 * NODE_SIZE * self.scale
+
     def _add_cameras(self, cameras) -> None:
-        self.segments, self.nodes, self.highlights = [], [], []
+        self.frustums, self.segments, self.nodes, self.highlights = [], [], [], []
         background = np.full((8, 8, 3), 252, np.uint8)
         for i, (cam, plane) in enumerate(zip(cameras.cameras, self.planes)):
             T = cam.T_world_camera_opencv
             name = f"/camera{i + 1}"
-            self.server.scene.add_camera_frustum(
+            self.frustums.append(self.server.scene.add_camera_frustum(
                 name, fov=plane.frame.fov, aspect=plane.frame.aspect, scale=plane.frustum_scale,
                 thickness=2.0, thickness_units="screen", color=CAMERA_COLORS[i], image=background,
-                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3])
+                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3]))
             self.server.scene.add_label(f"{name}/label", f"camera {i + 1}", position=(0.0, 0.0, 0.0),
                                         font_screen_scale=0.9)
             self.segments.append(self.server.scene.add_line_segments(
                 f"{name}/view", np.zeros((1, 2, 3), np.float32), (0, 0, 0), thickness=1.2, thickness_units="screen"))
             self.nodes.append(self.server.scene.add_point_cloud(
-                f"{name}/nodes", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=NODE_SIZE,
+                f"{name}/nodes", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=NODE_SIZE * self.scale,
                 point_shape="circle", precision="float32", point_shading="flat"))
             self.highlights.append(self.server.scene.add_point_cloud(
-                f"{name}/highlights", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=2.5 * NODE_SIZE,
+                f"{name}/highlights", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=2.5 * NODE_SIZE * self.scale,
                 point_shape="circle", precision="float32", point_shading="flat"))
 
     # --- updates ------------------------------------------------------------------------------
@@ -107,14 +137,34 @@ class Scene:
     def set_arm(self, urdf) -> None:
         """Show a (new) URDF: yourdfpy ignores a changed fixed-joint origin, so rebuild the node."""
         if self.urdf is not None:
-            with warnings.catch_warnings():  # ViserUrdf.remove removes children twice, by design
-                warnings.simplefilter("ignore", UserWarning)
-                self.urdf.remove()
+            # ViserUrdf.remove removes children twice, by design, and warns; warnings filters are
+            # process-wide (not thread-safe), so remove each node that is still there instead.
+            nodes = [*getattr(self.urdf, "_joint_frames", ()), *getattr(self.urdf, "_meshes", ())]
+            if nodes and all(hasattr(n, "_impl") for n in nodes):
+                for node in nodes:
+                    if not node._impl.removed:
+                        node.remove()
+            else:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    self.urdf.remove()
         self.urdf = ViserUrdf(self.server, urdf, root_node_name="/robot")
         self.urdf_model = urdf
 
+    def follow(self, snap) -> bool:
+        """Re-pose the scene if the snapshot's cameras, work space, lattice or input map changed;
+        True if it did (call before drawing the views, which depend on them)."""
+        if snap.cameras is None:
+            return False
+        key = (snap.cameras, snap.workspace, tuple(snap.lattice_shape), snap.input_map)
+        if key == self.world_key:
+            return False
+        self.set_world(*key)
+        return True
+
     def update(self, snap, drawings: list[Drawing]) -> None:
-        """Draw a snapshot; `drawings` are the camera views of it (one per camera)."""
+        """Draw a snapshot; `drawings` are the camera views of it (one per camera, made by `self.views`
+        after `follow(snap)`)."""
         if snap.arm_version != self.arm_version:
             self.set_arm(snap.arm.urdf)
             self.arm_version = snap.arm_version
@@ -146,6 +196,7 @@ class Scene:
     @staticmethod
     def _update_view(plane: CameraPlane, drawing: Drawing, seg, nodes, hi) -> None:
         # viser sends a property only when its value changed, so unchanged colours cost nothing.
+        seg.visible = bool(len(drawing.segments))
         if len(drawing.segments):
             seg.points = plane.lift(drawing.segments)
             seg.colors = np.repeat(drawing.segment_colors[:, None, :], 2, axis=1)

@@ -8,9 +8,11 @@ property are latest-wins in viser, so a slow browser drops frames instead of que
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
+import numpy as np
 import viser
 
 from .panel import Panel
@@ -22,20 +24,28 @@ class App:
     """A running visualiser. `App(port=0)` picks a free port: read `app.port`."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0,
-                 run: bool = False, push_hz: float = 10.0, environment_map: bool = True, verbose: bool = False):
+                 run: bool = False, push_hz: float = 10.0, environment_map: bool = True, verbose: bool = False,
+                 robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False):
+        """`robots`: extra robot choices, name -> vmc.Config (a custom URDF); `maps_dir`: the only
+        folder Save and Load touch; `view_only`: every control disabled and refused server-side."""
         if not push_hz > 0:
             raise ValueError(f"push_hz must be > 0, got {push_hz}")
-        self.session = Session(robot, seed)
+        self.session = Session(robot, seed, robots=robots)
+        self.view_only = bool(view_only)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)
         self.server.gui.configure_theme(control_width="large", show_share_button=False)
         if not environment_map:
             self.server.scene.configure_environment_map(None)
-        self.server.initial_camera.position = (1.05, -0.85, 0.62)
-        self.server.initial_camera.look_at = (0.32, 0.08, 0.1)
-        self.server.initial_camera.up = (0.0, 0.0, 1.0)
         lrn = self.session.learner
-        self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, lrn.config.workspace)
-        self.panel = Panel(self.server, self.session, self.scene.views.crops)
+        ws = lrn.config.workspace
+        # The book's view of the book's box; another box is seen the same way, scaled to its size.
+        centre, scale = (np.asarray(ws.low) + ws.high) / 2, ws.length / 0.7
+        book_centre = np.array([0.3, 0.0, 0.115])
+        self.server.initial_camera.position = tuple(centre + scale * (np.array([1.05, -0.85, 0.62]) - book_centre))
+        self.server.initial_camera.look_at = tuple(centre + scale * (np.array([0.32, 0.08, 0.1]) - book_centre))
+        self.server.initial_camera.up = (0.0, 0.0, 1.0)
+        self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
+        self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only)
         self.push_hz = push_hz
         self.pushes = 0
         self._last_key = None
@@ -58,10 +68,13 @@ class App:
             panel = self.panel
             key = (snap.t, snap.generation, snap.arm_version, snap.running, snap.message, panel.error,
                    panel.show_crosses.value, panel.show_tripods.value, snap.schedules,
-                   None if snap.reach is None else tuple(snap.reach.target))
+                   None if snap.reach is None else tuple(snap.reach.target), snap.cameras, len(snap.marks),
+                   snap.options, snap.robots, snap.robot, snap.seed, snap.speed)
             if key == self._last_key and not force:
                 return  # nothing new to show: an idle app sends nothing
             self._last_key = key
+            if self.scene.follow(snap):  # a nudged camera, another scene: the views change with it
+                panel.frames = self.scene.views.crops
             drawings = self.scene.views.drawings(snap, crosses=panel.show_crosses.value, tripods=panel.show_tripods.value)
             self.scene.update(snap, drawings)
             panel.update(snap, drawings)
@@ -86,11 +99,31 @@ class App:
         self.server.stop()
 
 
-def serve(host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0, run: bool = False) -> None:
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+def startup_warning(host: str, view_only: bool, maps_dir: str = "maps") -> str | None:
+    """What a visitor can do when the page is open to the network without --view-only; else None."""
+    if host in LOCAL_HOSTS or view_only:
+        return None
+    return (f"warning: --host {host} opens the page to the network and anyone who reaches it can "
+            f"step, run, pause and reset the learner, change its schedules, robot, seed and options, extend the "
+            f"segment, nudge camera 2, and save maps into (overwriting same-named ones) and load maps from "
+            f"{maps_dir}/ by plain file name - nothing else on this machine. Pass --view-only to let visitors "
+            f"only watch.")
+
+
+def serve(host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0, run: bool = False,
+          robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False) -> None:
     """Start the app and block until Ctrl-C, then shut down cleanly."""
-    app = App(host=host, port=port, robot=robot, seed=seed, run=run)
+    warning = startup_warning(host, view_only, maps_dir)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
+    app = App(host=host, port=port, robot=robot, seed=seed, run=run, robots=robots, maps_dir=maps_dir,
+              view_only=view_only)
     shown = "localhost" if host in ("127.0.0.1", "0.0.0.0") else host
-    print(f"vmc visualiser: http://{shown}:{app.port}  ({robot}, seed {seed}; Ctrl-C quits)", flush=True)
+    mode = "; view-only" if view_only else ""
+    print(f"vmc visualiser: http://{shown}:{app.port}  ({robot}, seed {seed}{mode}; Ctrl-C quits)", flush=True)
     try:
         while True:
             time.sleep(0.5)

@@ -12,17 +12,25 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
+import os
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 from vmc.paths import smoothness, trace_diagonal
+from vmc.persistence import load_learner, save_learner
 
 from .history import ErrorHistory
 
-ROBOTS = ("arm3", "arm5")
+ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
+SEED_MAX = 2**32 - 1
+SENSOR_KINDS = ("ideal", "center", "centroid")  # ideal pinhole images, pixel centres, sub-pixel centroids
+INPUT_MAPS = ("lattice", "gas")
+NUDGE_MAX_DEG = 30.0  # one nudge turns a camera by at most this much
 BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
 SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
@@ -40,6 +48,62 @@ class Reach:
     inside_workspace: bool
     target_u: np.ndarray  # (4,), the cameras' image of the target
     seen: np.ndarray  # (corrections + 1, 4), the cameras' images of the end effector
+
+
+@dataclasses.dataclass(frozen=True)
+class Options:
+    """Beyond the book, chosen in the panel: they shape the *next* network (Reset, robot, seed)."""
+
+    sensor: str = "ideal"  # one of SENSOR_KINDS, for both cameras
+    pixels: int = 512  # pixels across each sensor
+    noise_px: float = 0.0  # Gaussian image noise, in pixels
+    relearn: bool = False  # fast re-learning after a change noticed from the cameras (vmc.relearn)
+    input_map: str = "lattice"  # "lattice" (Kohonen, the book) or "gas" (neural gas)
+
+    def __post_init__(self):
+        if self.sensor not in SENSOR_KINDS:
+            raise ConfigError(f"sensor must be one of {list(SENSOR_KINDS)}, got {self.sensor!r}")
+        if self.input_map not in INPUT_MAPS:
+            raise ConfigError(f"input map must be one of {list(INPUT_MAPS)}, got {self.input_map!r}")
+        for name in ("pixels", "noise_px"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(value):
+                raise ConfigError(f"{name} must be a finite number, got {value!r}")
+        if self.pixels != int(self.pixels) or not 2 <= self.pixels <= 1_000_000:
+            raise ConfigError(f"pixels must be a whole number in 2..1000000, got {self.pixels}")
+        if not 0 <= self.noise_px <= 100:
+            raise ConfigError(f"image noise must lie in [0, 100] pixels, got {self.noise_px}")
+        object.__setattr__(self, "pixels", int(self.pixels))
+        object.__setattr__(self, "noise_px", float(self.noise_px))
+        self.changes()  # the library checks what is left
+
+    @classmethod
+    def of(cls, config: Config) -> "Options":
+        """The options a configuration was built with (what a loaded map or a --config file holds)."""
+        sensor = next((s for s in (config.sensors or ()) if s is not None), None)
+        return cls(sensor="ideal" if sensor is None else ("center" if sensor.mode == "center" else "centroid"),
+                   pixels=512 if sensor is None else sensor.pixels,
+                   noise_px=0.0 if sensor is None else sensor.noise_std,
+                   relearn=config.relearn is not None, input_map=config.input_map)
+
+    def changes(self) -> dict:
+        """The Config fields these options set."""
+        from vmc.relearn import RelearnConfig
+        from vmc.sensors import SensorModel
+
+        sensors = None
+        if self.sensor != "ideal":
+            model = SensorModel(pixels=self.pixels, mode=self.sensor, noise_std=self.noise_px)
+            sensors = (model, model)
+        return {"sensors": sensors, "relearn": RelearnConfig() if self.relearn else None, "input_map": self.input_map}
+
+    def describe(self) -> str:
+        cams = "ideal cameras" if self.sensor == "ideal" else (
+            f"{self.pixels} px sensors ({'pixel centres' if self.sensor == 'center' else 'sub-pixel centroids'}"
+            f", noise {self.noise_px:g} px)")
+        return ", ".join([("neural gas" if self.input_map == "gas" else "Kohonen lattice"), cams,
+                          "fast re-learning" if self.relearn else "the book's rule"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,20 +141,36 @@ class Snapshot:
     message: str
     path: np.ndarray | None = None  # (M, 3) end effector along a traced path ("Trace the diagonal")
     path_targets: np.ndarray | None = None  # (M, 3) the path's targets
+    # The scene the network lives in: the world's cameras now (a nudge moves them), its work space,
+    # lattice shape and input map; the robots to choose from; the options for the next network.
+    cameras: object = None  # vmc.StereoPair
+    workspace: object = None  # vmc.WorkSpace
+    lattice_shape: tuple = (7, 12, 4)
+    input_map: str = "lattice"
+    cameras_moved: bool = False
+    robots: tuple = ROBOTS
+    options: Options = Options()
+    networks: int = 1  # a loaded map may hold several (one per seed); network 0 is shown
 
 
 class Session:
     """One learner (robot, seed), trained in a background thread; thread-safe commands."""
 
-    def __init__(self, robot: str = "arm3", seed: int = 0, *, eval_every: int = 100,
-                 eval_targets: int = 200, batch_seconds: float = 0.01):
+    def __init__(self, robot: str = "arm3", seed: int = 0, *, robots: dict[str, Config] | None = None,
+                 eval_every: int = 100, eval_targets: int = 200, batch_seconds: float = 0.01):
+        """`robots` adds choices to the bundled arms: name -> Config (arm, scene, lattice, schedules)."""
         if eval_every < 1 or eval_targets < 1:
             raise ValueError(f"eval_every and eval_targets must be >= 1, got {eval_every}, {eval_targets}")
         self.eval_every, self.eval_targets, self.batch_seconds = eval_every, eval_targets, batch_seconds
         self._lock = threading.RLock()
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._schedules = Schedules()
+        self._robots: dict[str, Config] = {name: Config(arm=name) for name in ROBOTS}
+        self._robots.update(robots or {})
+        if robot not in self._robots:
+            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(self._robots)}")
+        self._schedules = self._robots[robot].schedules
+        self._options = Options.of(self._robots[robot])
         self._running = False
         self._speed: float | None = None
         self._step_seconds = 1e-3  # measured cost of one learning step (sizes the batches)
@@ -106,11 +186,16 @@ class Session:
 
     # --- building and replacing the learner -----------------------------------------------
 
+    @property
+    def robots(self) -> tuple[str, ...]:
+        return tuple(self._robots)
+
     def _build(self, robot: str, seed: int, schedules: Schedules | None = None) -> Learner:
-        if robot not in ROBOTS:
-            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(ROBOTS)}")
+        if robot not in self._robots:
+            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(self._robots)}")
         schedules = self._schedules if schedules is None else schedules
-        return Learner(Config(arm=robot, seeds=(seed,), schedules=schedules))
+        config = self._robots[robot].replace(seeds=(seed,), schedules=schedules, **self._options.changes())
+        return Learner(config)
 
     def _install(self, learner: Learner, robot: str, seed: int) -> None:
         """Make `learner` current (lock held or during __init__)."""
@@ -127,9 +212,8 @@ class Session:
         """A new network for (robot, seed), t = 0, the current schedules; keeps running if it was."""
         robot = self.robot if robot is None else robot
         seed = self.seed if seed is None else seed
-        if isinstance(seed, float) and not float(seed).is_integer():
-            raise ConfigError(f"seed must be a whole number, got {seed}")
-        learner = self._build(robot, int(seed))  # slow part, outside the lock
+        seed = check_seed(seed)
+        learner = self._build(robot, seed)  # slow part, outside the lock
         with self._lock:
             self._install(learner, robot, int(seed))
             self._message = f"new network: {robot}, seed {int(seed)}"
@@ -172,6 +256,88 @@ class Session:
         with self._lock:
             self.learner.restore_segment()
             self._arm_changed("restore")
+
+    def set_options(self, **changes) -> Options:
+        """Change the options for the next network (sensor=..., pixels=..., noise_px=..., relearn=...,
+        input_map=...); ConfigError (one line) for an impossible value, and nothing changes then."""
+        with self._lock:
+            unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(Options)})
+            if unknown:
+                raise ConfigError(f"unknown options {unknown}")
+            self._options = dataclasses.replace(self._options, **changes)
+            return self._options
+
+    def shift_camera(self, index: int = 1, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0,
+                     yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> None:
+        """Nudge camera `index` (0 or 1) in the learner's world; the learner is never told.
+
+        Refused (ValueError, one line; nothing changes) for non-finite values, a move longer than
+        the work space, a turn of more than NUDGE_MAX_DEG, or a pose that loses sight of the box.
+        """
+        values = (dx, dy, dz, yaw_deg, pitch_deg)
+        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                   and math.isfinite(v) for v in values):
+            raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
+        if index not in (0, 1):
+            raise ValueError(f"camera must be 1 or 2, got {index + 1}")
+        with self._lock:
+            world = self.learner.world
+            limit = world.workspace.length
+            if np.linalg.norm([dx, dy, dz]) > limit:
+                raise ValueError(f"a nudge moves a camera by at most {limit:g} (the work space's size), "
+                                 f"got {np.linalg.norm([dx, dy, dz]):.4g}")
+            if max(abs(yaw_deg), abs(pitch_deg)) > NUDGE_MAX_DEG:
+                raise ValueError(f"a nudge turns a camera by at most {NUDGE_MAX_DEG:g}°, got yaw {yaw_deg:g}°, "
+                                 f"pitch {pitch_deg:g}°")
+            moved = world.cameras.cameras[index].moved(*values)
+            if not np.all(moved.in_front(world.workspace.corners())):
+                raise ValueError(f"camera {index + 1} would not see the whole work space there; nudge it less")
+            world.shift_camera(index, *values)
+            self._camera_changed(f"camera {index + 1} moved by ({dx:g}, {dy:g}, {dz:g}), turned {yaw_deg:g}° yaw, "
+                                 f"{pitch_deg:g}° pitch: the learner is not told")
+
+    def restore_cameras(self) -> None:
+        with self._lock:
+            world = self.learner.world
+            if not world.cameras_moved:
+                self._message = "the cameras are where they were"
+                return
+            world.restore_cameras()
+            self._camera_changed("cameras restored")
+
+    def save_map(self, path: str | os.PathLike) -> Path:
+        """Save the current network to `path` (a checked path inside the maps folder; see Panel)."""
+        with self._lock:
+            written = save_learner(self.learner, path)
+            self._message = f"saved map {written.name} (step {self.learner.t})"
+        return written
+
+    def load_map(self, path: str | os.PathLike) -> Learner:
+        """Replace the network by the one saved at `path`; MapFileError (one line) changes nothing."""
+        learner = load_learner(path)  # slow part (about 0.3 s), outside the lock
+        seed = int(learner.config.seeds[0])
+        with self._lock:
+            robot = self._robot_for(learner.config)
+            self._schedules = learner.config.schedules
+            self._install(learner, robot, seed)
+            self._message = f"loaded map {Path(path).name}: step {learner.t}, {robot}, seed {seed}" + (
+                f" ({learner.K} networks, showing the first)" if learner.K > 1 else "")
+        return learner
+
+    def _robot_for(self, config: Config) -> str:
+        """The robot entry of a loaded configuration's arm; a new entry if it is none of them (lock held)."""
+        def same(a, b) -> bool:
+            a, b = str(a), str(b)
+            return a == b or (os.path.isfile(a) and os.path.isfile(b) and os.path.samefile(a, b))
+
+        for name, base in self._robots.items():
+            if same(base.arm, config.arm) and base.ee_link == config.ee_link:
+                return name
+        name = Path(str(config.arm)).stem or "map"
+        while name in self._robots:
+            name += "'"
+        self._robots[name] = config.replace(seeds=(0,))
+        return name
 
     def set_schedules(self, t_max: float | None = None, **values: float) -> Schedules:
         """Change schedule values (eps_initial=..., sigma_out_final=..., t_max=...) of the running learner.
@@ -258,6 +424,7 @@ class Session:
                 pose, target, winner = m.theta_final[0].copy(), m.target[0].copy(), int(m.winner[0])
                 gross, final = lrn.world.arm.forward(np.stack([m.theta_gross[0], m.theta_final[0]]))
                 target_u, seen_gross, seen_final = m.u[0].copy(), m.v_gross[0].copy(), m.v_final[0].copy()
+            world = lrn.world
             return Snapshot(
                 t=lrn.t, generation=self._generation, arm_version=self._arm_version,
                 robot=self.robot, seed=self.seed, arm=lrn.world.arm,
@@ -269,6 +436,9 @@ class Session:
                 running=self._running, speed=self._speed, rate=self._rate(),
                 extended=lrn.extended, book=bool(self._plan), message=self._message,
                 path=path, path_targets=path_targets,
+                cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
+                input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
+                robots=tuple(self._robots), options=self._options, networks=int(lrn.K),
             )
 
     def _tracing(self):
@@ -350,6 +520,11 @@ class Session:
         self.history.mark(self.learner.t, kind)
         self._evaluate()
 
+    def _camera_changed(self, message: str) -> None:
+        self.history.mark(self.learner.t, "camera")
+        self._message = message
+        self._evaluate()
+
     def _evaluate(self) -> None:
         err = positioning_error(self.learner, corrections=1, targets=self._eval_targets)[0]
         self.history.add(self.learner.t, float(err[0]), float(err[1]))
@@ -371,6 +546,17 @@ class Session:
             return None
         return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
                      r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
+
+
+def check_seed(seed) -> int:
+    """A seed from the panel or the command line: a whole number in 0..SEED_MAX (ConfigError otherwise)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"seed must be a whole number, got {seed!r}")
+    if not math.isfinite(seed) or seed != int(seed):
+        raise ConfigError(f"seed must be a whole number, got {seed}")
+    if not 0 <= seed <= SEED_MAX:
+        raise ConfigError(f"seed must be in 0..{SEED_MAX}, got {int(seed)}")
+    return int(seed)
 
 
 def learn_at(learner: Learner, x: np.ndarray) -> None:

@@ -99,12 +99,13 @@ def _crosses(centres: np.ndarray, size: float) -> np.ndarray:
 class ViewBuilder:
     """Builds the drawings of both cameras from a snapshot of the learner (network 0)."""
 
-    def __init__(self, cameras, workspace, lattice_shape):
+    def __init__(self, cameras, workspace, lattice_shape, edges: bool = True):
+        """`edges`: draw the lattice's edges (False for a neural gas, whose nodes have no lattice)."""
         self.cameras = tuple(cameras.cameras)
         targets = workspace.sample(np.random.default_rng(0), 4000)
         self.frames = tuple(ViewFrame.around(c, targets) for c in self.cameras)  # frustums, clipping
         self.crops = tuple(ViewFrame.around(c, targets, centred=False) for c in self.cameras)  # pictures
-        self.edges = lattice_edges(lattice_shape)
+        self.edges = lattice_edges(lattice_shape) if edges else np.zeros((0, 2), dtype=int)
         self.edge_dirs = np.eye(3) * TRIPOD_STEP
 
     def drawings(self, snap, crosses: bool = False, tripods: bool = False) -> list[Drawing]:

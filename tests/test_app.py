@@ -272,7 +272,8 @@ def test_many_tabs_pressing_buttons_at_once(app):
 
 def test_command_line():
     args = parse_args([])
-    assert (args.host, args.port, args.robot, args.seed, args.run) == ("127.0.0.1", 8080, "arm3", 0, False)
+    assert (args.host, args.port, args.robot, args.seed, args.run) == ("127.0.0.1", 8080, None, 0, False)
+    assert (args.maps, args.view_only, args.urdf, args.config, args.auto_scene) == ("maps", False, None, None, False)
     args = parse_args(["--host", "0.0.0.0", "--port", "0", "--robot", "arm5", "--seed", "4", "--run"])
     assert (args.host, args.port, args.robot, args.seed, args.run) == ("0.0.0.0", 0, "arm5", 4, True)
     with pytest.raises(SystemExit):

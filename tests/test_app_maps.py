@@ -1,0 +1,396 @@
+"""The visualiser's saved maps, view-only mode, custom robots, GUI value checks and camera nudges,
+driven in-process through the GUI handles (see tests/test_app.py: `handle.value = x` fires the
+handle's callbacks synchronously; for a button that is a click).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
+    sys.path.insert(0, str(ROOT))
+
+from app import App
+from app.__main__ import custom_robot, main, parse_args
+from app.server import startup_warning
+from app.session import Session
+from vmc.persistence import save_learner
+
+SLIDER_URDF = ROOT / "examples" / "slider.urdf"
+SLIDER_TOML = ROOT / "examples" / "slider.toml"
+TARGETS = np.array([[0.3, 0.1, 0.1], [0.2, -0.2, 0.05], [0.45, 0.3, 0.2]])
+
+
+def click(button) -> None:
+    button.value = True
+
+
+def files_under(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")}
+
+
+def slider_robot():
+    if not SLIDER_URDF.is_file():
+        pytest.skip("examples/slider.urdf is not there")
+    return custom_robot(parse_args(["--urdf", str(SLIDER_URDF), "--ee-link", "tool", "--auto-scene"]))
+
+
+@pytest.fixture(scope="module")
+def sandbox(tmp_path_factory) -> Path:
+    """A folder holding the maps folder (which does not exist yet) and an 'outside' next to it."""
+    return tmp_path_factory.mktemp("sandbox")
+
+
+@pytest.fixture(scope="module")
+def app(sandbox):
+    name, config = slider_robot()
+    app = App(port=0, environment_map=False, robots={name: config}, maps_dir=str(sandbox / "maps"))
+    yield app
+    app.close()
+
+
+@pytest.fixture(autouse=True)
+def fresh(request):
+    if "app" in request.fixturenames:
+        app = request.getfixturevalue("app")
+        app.session.pause()
+        app.panel.reach_toggle.value = False
+        app.panel.error = ""
+    yield
+
+
+# --- saved maps ----------------------------------------------------------------------------------
+
+
+def test_save_then_load_reaches_identically(app, sandbox):
+    panel, session = app.panel, app.session
+    maps = sandbox / "maps"
+    assert not maps.exists()  # created when first needed
+    click(panel.reset_button)
+    session.step(300)
+    before = [session.learner.reach(x, corrections=1) for x in TARGETS]
+    panel.map_name.value = "trained"
+    click(panel.save_button)
+    assert panel.error == "" and (maps / "trained.npz").is_file()
+    assert "trained.npz" in panel.map_list.options
+    session.step(50)  # the saved network would have gone on like this
+    w_next, A_next = session.learner.w.copy(), session.learner.A.copy()
+    session.step(150)
+    click(panel.extend_button)  # a different state entirely, and an extended arm
+    click(panel.load_button)
+    lrn = session.learner
+    assert panel.error == "" and lrn.t == 300 and not lrn.extended
+    for x, expected in zip(TARGETS, before):
+        got = lrn.reach(x, corrections=1)
+        np.testing.assert_array_equal(got["thetas"], expected["thetas"])
+        assert got["winner"] == expected["winner"]
+    session.step(50)  # generators restored: learning goes on exactly as it would have
+    np.testing.assert_array_equal(session.learner.w, w_next)
+    np.testing.assert_array_equal(session.learner.A, A_next)
+    app.push()
+    assert "loaded map trained.npz" in panel.status.content and "step 350" in panel.status.content
+
+
+@pytest.mark.parametrize("name", ["../x", "../../x", "/tmp/x", "a/b", "..", ".hidden", "", "x\\y", "x\0y", " x"])
+def test_bad_map_names_are_refused_and_write_nothing(app, sandbox, name):
+    panel, session = app.panel, app.session
+    (sandbox / "maps").mkdir(exist_ok=True)
+    everything = files_under(sandbox)
+    t, w = session.learner.t, session.learner.w.copy()
+    panel.map_name.value = name
+    click(panel.save_button)
+    assert "map name" in panel.error and "\n" not in panel.error
+    click(panel.load_button)
+    assert "map name" in panel.error
+    assert files_under(sandbox) == everything and not Path("/tmp/x.npz").exists()
+    assert session.learner.t == t and np.array_equal(session.learner.w, w)
+    app.push()
+    assert "⚠ map name" in panel.status.content
+
+
+def test_a_link_out_of_the_maps_folder_is_refused(app, sandbox):
+    maps = sandbox / "maps"
+    maps.mkdir(exist_ok=True)
+    outside = sandbox / "outside.npz"
+    link = maps / "link.npz"
+    if not link.exists():
+        link.symlink_to(outside)
+    app.panel.map_name.value = "link"
+    click(app.panel.save_button)
+    assert "outside the maps folder" in app.panel.error
+    assert not outside.exists()
+
+
+def test_missing_and_broken_maps_change_nothing(app, sandbox):
+    panel, session = app.panel, app.session
+    maps = sandbox / "maps"
+    maps.mkdir(exist_ok=True)
+    (maps / "broken.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    (maps / "empty.npz").write_bytes(b"")
+    learner = session.learner
+    for name, problem in (("nothing-here", "not found"), ("broken", "corrupted"), ("empty", "empty")):
+        panel.map_name.value = name
+        click(panel.load_button)
+        assert problem in panel.error, panel.error
+        assert str(maps.resolve()) not in panel.error  # the server's own paths stay on the server
+        assert session.learner is learner
+
+
+def test_a_map_of_another_scene_rebuilds_the_scene(app, sandbox):
+    """A map saved for the slider arm (its own work space, cameras, a 5x6x3 lattice) loads into
+    an app showing arm3: the robot, work-space box, frustums and views follow it."""
+    from vmc import Learner
+
+    panel, session = app.panel, app.session
+    panel.robot.value = "arm3"
+    app.push()
+    name, config = slider_robot()
+    other = Learner(config.replace(lattice_shape=(5, 6, 3), seeds=(4,)))
+    other.step(100)
+    (sandbox / "maps").mkdir(exist_ok=True)
+    save_learner(other, sandbox / "maps" / "slider-small.npz")
+    panel.map_name.value = "slider-small.npz"
+    click(panel.load_button)
+    assert panel.error == ""
+    assert session.robot == name and session.seed == 4 and session.learner.L == other.L
+    app.push()
+    assert app.scene.world_key == (other.world.cameras, config.workspace, (5, 6, 3), "lattice")
+    assert len(app.scene.views.edges) == 4 * 6 * 3 + 5 * 5 * 3 + 5 * 6 * 2
+    np.testing.assert_allclose(app.scene.box.points.min(axis=(0, 1)), config.workspace.low, atol=1e-6)
+    T = other.world.cameras.cameras[0].T_world_camera_opencv
+    np.testing.assert_allclose(app.scene.frustums[0].position, T[:3, 3], atol=1e-6)
+    assert app.scene.urdf_model is session.learner.world.arm.urdf
+    assert panel.robot.value == name and panel.seed.value == 4
+    assert len(app.session.snapshot().w) == 90
+    panel.robot.value = "arm3"  # back to the book's scene
+    app.push()
+    assert app.scene.world_key[2] == (7, 12, 4) and session.seed == 4
+
+
+# --- camera nudges -------------------------------------------------------------------------------
+
+
+def test_nudge_moves_camera_2_in_the_world_and_the_scene(app):
+    panel, session = app.panel, app.session
+    panel.robot.value = "arm3"
+    click(panel.reset_button)
+    session.step(100)
+    world = session.learner.world
+    base = world.cameras
+    panel.nudge_shift.value = (0.03, -0.01, 0.0)
+    panel.nudge_turn.value = (3.0, -1.0)
+    click(panel.nudge_button)
+    moved = base.cameras[1].moved(0.03, -0.01, 0.0, 3.0, -1.0)
+    assert panel.error == "" and world.cameras.cameras[1] == moved and world.cameras.cameras[0] == base.cameras[0]
+    x = np.array([[0.3, 0.1, 0.1]])
+    np.testing.assert_allclose(world.look(x)[0, 2:], moved.project(x)[0])  # what the learner sees
+    assert session.learner.t == 100  # the learner is not told, nor trained
+    app.push()
+    T = moved.T_world_camera_opencv
+    np.testing.assert_allclose(app.scene.frustums[1].position, T[:3, 3], atol=1e-6)
+    R = np.asarray(app.scene.frustums[1].wxyz)
+    import viser.transforms as vtf
+    np.testing.assert_allclose(vtf.SO3(R).as_matrix(), T[:3, :3], atol=1e-6)
+    assert app.scene.views.cameras[1] == moved  # the views are drawn through the moved camera
+    assert session.snapshot().marks[-1] == (100, "camera")
+    assert "camera 2 moved" in panel.status.content
+    click(panel.nudge_button)  # nudges add up
+    assert world.cameras.cameras[1] == moved.moved(0.03, -0.01, 0.0, 3.0, -1.0)
+    click(panel.restore_cameras_button)
+    assert world.cameras == base and not world.cameras_moved
+    app.push()
+    T = base.cameras[1].T_world_camera_opencv
+    np.testing.assert_allclose(app.scene.frustums[1].position, T[:3, 3], atol=1e-6)
+
+
+@pytest.mark.parametrize("shift, turn, problem", [
+    ((math.nan, 0.0, 0.0), (0.0, 0.0), "finite"),
+    ((5.0, 0.0, 0.0), (0.0, 0.0), "at most"),
+    ((0.0, 0.0, 0.0), (90.0, 0.0), "at most 30"),
+    ((0.0, -0.68, 0.0), (0.0, 0.0), "would not see"),
+])
+def test_impossible_nudges_are_refused(app, shift, turn, problem):
+    panel, world = app.panel, app.session.learner.world
+    cameras = world.cameras
+    panel.nudge_shift.value = shift
+    panel.nudge_turn.value = turn
+    click(panel.nudge_button)
+    assert problem in panel.error and world.cameras == cameras
+    panel.nudge_shift.value, panel.nudge_turn.value = (0.02, 0.0, 0.0), (2.0, 0.0)
+
+
+# --- the next network's options ------------------------------------------------------------------
+
+
+def test_options_shape_the_next_network(app):
+    panel, session = app.panel, app.session
+    panel.robot.value = "arm3"
+    try:
+        panel.sensor.value = "pixel centres"
+        panel.pixels.value = 256
+        panel.noise.value = 0.5
+        panel.relearn.value = True
+        panel.input_map.value = "neural gas"
+        assert panel.error == "" and session.learner.config.input_map == "lattice"  # at Reset only
+        click(panel.reset_button)
+        config = session.learner.config
+        assert config.input_map == "gas" and config.relearn is not None
+        assert config.sensors[0].pixels == 256 and config.sensors[1].noise_std == 0.5
+        assert session.learner.world.sensors is not None
+        session.step(20)
+        app.push()
+        assert len(app.scene.views.edges) == 0  # a neural gas has no lattice edges to draw
+        assert "neural gas" in panel.options_text.content
+        for handle, value in ((panel.pixels, -5), (panel.pixels, 1), (panel.noise, -1.0), (panel.noise, math.nan)):
+            options = session.snapshot().options
+            handle.value = value
+            assert panel.error and session.snapshot().options == options
+            app.push()
+            assert handle.value == getattr(options, "pixels" if handle is panel.pixels else "noise_px")
+    finally:
+        panel.sensor.value = "ideal (no pixels)"
+        panel.relearn.value = False
+        panel.input_map.value = "Kohonen lattice (book)"
+        click(panel.reset_button)
+    assert session.learner.config.sensors is None and session.learner.config.input_map == "lattice"
+
+
+# --- GUI value checks ----------------------------------------------------------------------------
+
+
+def test_impossible_gui_values_are_one_line_and_change_nothing(app):
+    panel, session = app.panel, app.session
+    cases = [
+        (panel.seed, -1, "seed"), (panel.seed, 2**33, "seed"),
+        (panel.t_max, 0.0, "t_max"), (panel.t_max, -100.0, "t_max"), (panel.t_max, math.nan, "t_max"),
+        (panel.t_max, math.inf, "t_max"),
+        (panel.schedule_inputs["eps_initial"], -0.5, "eps"), (panel.schedule_inputs["eps_final"], math.nan, "eps"),
+        (panel.schedule_inputs["sigma_final"], 0.0, "sigma"), (panel.schedule_inputs["eps_out_initial"], 3.0, "eps_out"),
+        (panel.speed, math.nan, "speed"), (panel.speed, -2.0, "speed"), (panel.speed, 9.0, "speed"),
+    ]
+    for handle, value, word in cases:
+        learner, schedules, seed = session.learner, session.snapshot().schedules, session.seed
+        speed, before = session.snapshot().speed, handle.value
+        handle.value = value
+        assert word in panel.error and "\n" not in panel.error, (value, panel.error)
+        snap = session.snapshot()
+        assert session.learner is learner and snap.schedules == schedules and snap.seed == seed
+        assert snap.speed == speed
+        app.push()
+        assert "⚠" in panel.status.content
+        assert handle.value == before  # the input shows the session's value again
+
+
+# --- view-only -----------------------------------------------------------------------------------
+
+
+def test_view_only_disables_and_refuses_every_control(sandbox):
+    maps = sandbox / "maps-view-only"
+    app = App(port=0, environment_map=False, maps_dir=str(maps), view_only=True)
+    try:
+        panel, session = app.panel, app.session
+        session.step(5)
+        app.push()
+        learner, t, w = session.learner, session.learner.t, session.learner.w.copy()
+        snap = session.snapshot()
+        assert len(panel.controls) >= 30
+        assert all(h.disabled for h in panel.controls)
+        assert not panel.drag.visible
+        initial = {id(h): h.value for h in panel.controls}
+        fired = 0
+        for handle in panel.controls:  # every control: inputs get a new value, buttons a click
+            kind = type(handle).__name__
+            if kind == "GuiButtonHandle":
+                click(handle)
+            elif kind == "GuiCheckboxHandle":
+                handle.value = not handle.value
+            elif kind == "GuiDropdownHandle":
+                if len(handle.options) < 2:
+                    continue
+                handle.value = next(o for o in handle.options if o != handle.value)
+            elif kind == "GuiTextHandle":
+                handle.value = handle.value + "-x"
+            elif kind in ("GuiVector2Handle", "GuiVector3Handle"):
+                handle.value = tuple(v + 0.1 for v in handle.value)
+            else:  # sliders and numbers
+                handle.value = handle.value / 2 if handle.value > 1 else handle.value + 1
+            fired += 1
+        assert panel.reach_to((0.3, 0.1, 0.1)) is None
+        after = session.snapshot()
+        assert session.learner is learner and learner.t == t and np.array_equal(learner.w, w)
+        assert not after.running and not after.extended and not after.cameras_moved
+        assert (after.schedules, after.robot, after.seed, after.options, after.speed) == \
+            (snap.schedules, snap.robot, snap.seed, snap.options, snap.speed)
+        assert session.snapshot().reach is None and after.path is None
+        assert not maps.exists()
+        # Inputs only read by other controls (the nudge vectors, the map name, display toggles) have
+        # no callback of their own; every other one was refused.
+        assert fired >= 30 and panel.refused >= fired - 6 and panel.error == ""
+        changed = [(h.label, h.value) for h in panel.controls
+                   if h.value != initial[id(h)] and type(h).__name__ != "GuiButtonHandle"]
+        assert not changed  # even display toggles are put back
+        app.push()
+        assert panel.run_button.disabled and panel.pause_button.disabled
+    finally:
+        app.close()
+
+
+def test_startup_warning_when_open_to_the_network():
+    assert startup_warning("127.0.0.1", False) is None and startup_warning("localhost", False) is None
+    assert startup_warning("0.0.0.0", True) is None
+    text = startup_warning("0.0.0.0", False, "maps")
+    assert "--view-only" in text and "maps/" in text and "nothing else" in text
+
+
+# --- any robot -----------------------------------------------------------------------------------
+
+
+def test_custom_urdf_flags_start_a_session_with_that_arm():
+    name, config = slider_robot()
+    assert name == "slider" and Path(config.arm).name == "slider.urdf" and config.ee_link == "tool"
+    session = Session(name, 2, robots={name: config}, eval_targets=20)
+    try:
+        assert session.robot == "slider" and session.robots == ("arm3", "arm5", "slider")
+        lrn = session.learner
+        assert lrn.config.arm == config.arm and lrn.config.workspace == config.workspace and lrn.config.seeds == (2,)
+        assert lrn.world.arm.prismatic.any()  # the slider's prismatic joint
+        session.step(20)
+        session.reset(robot="arm3")
+        assert session.learner.L == 3 and session.learner.config.arm == "arm3"
+    finally:
+        session.close()
+
+
+def test_config_file_flag():
+    if not SLIDER_TOML.is_file():
+        pytest.skip("examples/slider.toml is not there")
+    name, config = custom_robot(parse_args(["--config", str(SLIDER_TOML), "--seed", "3"]))
+    assert name == "slider" and config.seeds == (3,) and config.schedules.eps.t_max == 3000
+    assert config.ee_link == "tool"
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--urdf", "no/such.urdf", "--ee-link", "tool"], "no/such.urdf"),
+    (["--urdf", str(SLIDER_URDF), "--ee-link", "no_such_link"], "no_such_link"),
+    (["--config", "no_such.toml"], "not found"),
+])
+def test_bad_robot_flags_exit_2_with_one_line(capsys, argv, problem):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("python -m app: error:") and problem in err and "\n" not in err
+
+
+@pytest.mark.parametrize("argv", [["--ee-link", "tool"], ["--auto-scene"], ["--seed", str(2**33)],
+                                  ["--maps", __file__]])
+def test_flag_combinations_that_make_no_sense(argv):
+    with pytest.raises(SystemExit):
+        parse_args(argv)
