@@ -1,0 +1,171 @@
+"""A real camera's sensor: finite resolution, quantised image coordinates, Gaussian image noise.
+
+A `SensorModel` turns the ideal pinhole image u (length units on the image plane) into what a
+camera with a pixel array reports: each coordinate gets Gaussian noise (in pixels), then is
+quantised to the pixel centre ("center") or to a fraction of a pixel as a blob's centroid would
+be ("centroid"), or left as it is ("exact"). Points that fall off the sensor are not seen (NaN).
+
+The sensor is square, centred on the optical axis, and `half_width` long on each side of it; by
+default (None) it is fitted once to the image of the work space with a margin, so each camera's
+pixels cover what it has to see (a camera that is later shifted keeps its sensor).
+
+`SensorArray` holds the resolved sensors of a stereo pair and is applied inside `World.look` and
+`World.move`: the learner sees only the sensor output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+SENSOR_MODES = ("center", "centroid", "exact")
+
+
+def _fail(message: str):
+    from .config import ConfigError  # config imports this module; import late to avoid a cycle
+
+    raise ConfigError(message)
+
+
+def _check(name: str, value, *, positive=False, minimum=None, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        _fail(f"sensor {name} must be a finite number, got {value!r}")
+    if integer and int(value) != value:
+        _fail(f"sensor {name} must be a whole number, got {value!r}")
+    if positive and not value > 0:
+        _fail(f"sensor {name} must be > 0, got {value!r}")
+    if minimum is not None and value < minimum:
+        _fail(f"sensor {name} must be >= {minimum}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorModel:
+    """One camera's pixel array.
+
+    pixels: pixels across the sensor's width (square pixels, so as many in height).
+    mode: "center" (coordinates at pixel centres), "centroid" (at `centroid_precision` of a pixel,
+        the precision of a blob's centroid) or "exact" (no quantisation, noise only).
+    noise_std: standard deviation of the Gaussian image noise, in pixels, added before quantising.
+    half_width: half the sensor's width on the image plane (length units); None fits it to the
+        work space's image times `margin` (see `SensorArray.fit`).
+    """
+
+    pixels: int = 512
+    mode: str = "center"
+    noise_std: float = 0.0
+    centroid_precision: float = 0.1
+    half_width: float | None = None
+    margin: float = 1.25
+
+    def __post_init__(self):
+        object.__setattr__(self, "pixels", _check("pixels", self.pixels, minimum=2, integer=True))
+        if self.mode not in SENSOR_MODES:
+            _fail(f"unknown sensor mode {self.mode!r}; choose one of {list(SENSOR_MODES)}")
+        object.__setattr__(self, "noise_std", _check("noise_std", self.noise_std, minimum=0))
+        object.__setattr__(self, "centroid_precision",
+                           _check("centroid_precision", self.centroid_precision, positive=True))
+        if self.centroid_precision > 1:
+            _fail(f"sensor centroid_precision is a fraction of a pixel, <= 1, got {self.centroid_precision}")
+        if self.half_width is not None:
+            object.__setattr__(self, "half_width", _check("half_width", self.half_width, positive=True))
+        object.__setattr__(self, "margin", _check("margin", self.margin, minimum=1))
+
+    @property
+    def pixel(self) -> float:
+        """Pixel pitch on the image plane (length units); needs a resolved `half_width`."""
+        if self.half_width is None:
+            raise ValueError("sensor half_width is not resolved yet (use SensorArray.fit)")
+        return 2.0 * self.half_width / self.pixels
+
+    @property
+    def step(self) -> float:
+        """The quantisation step of the reported coordinates (0 for "exact")."""
+        if self.mode == "center":
+            return self.pixel
+        if self.mode == "centroid":
+            return self.pixel * self.centroid_precision
+        return 0.0
+
+    def quantise(self, uv: np.ndarray) -> np.ndarray:
+        """Ideal image coordinates (..., 2) -> reported ones; NaN off the sensor. No noise here."""
+        hw = self.half_width
+        uv = np.asarray(uv, dtype=float)
+        with np.errstate(invalid="ignore"):
+            on = np.all(np.abs(uv) < hw, axis=-1, keepdims=True)
+        q = self.step
+        if q > 0:
+            # Cells of width q from the sensor's edge; report the cell's centre.
+            uv = (np.floor((uv + hw) / q) + 0.5) * q - hw
+        return np.where(on, uv, np.nan)
+
+    def read(self, uv: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """Noise (if any) then quantisation: what this camera reports for ideal coordinates (..., 2)."""
+        if self.noise_std > 0:
+            if rng is None:
+                raise ValueError("a noisy sensor needs a random generator")
+            uv = uv + rng.normal(0.0, self.noise_std * self.pixel, np.shape(uv))
+        return self.quantise(uv)
+
+
+@dataclasses.dataclass
+class SensorArray:
+    """The two resolved sensors of a stereo pair (None: an ideal camera) and the noise generator."""
+
+    sensors: tuple[SensorModel | None, SensorModel | None]
+    rng: np.random.Generator
+
+    @classmethod
+    def fit(cls, sensors, cameras, workspace, seed) -> "SensorArray":
+        """Resolve each sensor's `half_width` to the work space's image (times its margin).
+
+        `seed` (an int or a sequence of ints, e.g. the config's seeds) seeds the image noise; the
+        noise of all networks learning in lockstep comes from this one generator.
+        """
+        if len(sensors) != 2:
+            _fail(f"sensors must give one SensorModel (or None) per camera, got {len(sensors)}")
+        corners = workspace.corners()
+        grid = workspace.sample(np.random.default_rng(0), 4000)
+        points = np.concatenate([corners, grid])
+        resolved = []
+        for c, (sensor, camera) in enumerate(zip(sensors, cameras.cameras)):
+            if sensor is not None and sensor.half_width is None:
+                extent = float(np.nanmax(np.abs(camera.project(points))))
+                sensor = dataclasses.replace(sensor, half_width=sensor.margin * extent)
+            resolved.append(sensor)
+        return cls(tuple(resolved), np.random.default_rng(np.random.SeedSequence(seed)))
+
+    def apply(self, u: np.ndarray) -> np.ndarray:
+        """Ideal stereo images u (..., 4) -> what the two sensors report (..., 4)."""
+        out = np.array(u, dtype=float, copy=True)
+        for c, sensor in enumerate(self.sensors):
+            if sensor is not None:
+                out[..., 2 * c:2 * c + 2] = sensor.read(out[..., 2 * c:2 * c + 2], self.rng)
+        return out
+
+    def describe(self) -> str:
+        parts = []
+        for c, s in enumerate(self.sensors):
+            if s is None:
+                parts.append(f"camera {c + 1}: ideal")
+            else:
+                parts.append(f"camera {c + 1}: {s.pixels} px over ±{s.half_width:.4g} ({s.pixel:.3g}/px), "
+                             f"{s.mode}, noise {s.noise_std:g} px")
+        return "; ".join(parts)
+
+
+def parse_sensor(text: str) -> SensorModel:
+    """'PIXELS[:MODE[:NOISE]]', e.g. '512', '1024:centroid', '512:center:0.5' -> SensorModel."""
+    parts = text.split(":")
+    if not 1 <= len(parts) <= 3:
+        _fail(f"sensor must look like PIXELS[:MODE[:NOISE_PX]], got {text!r}")
+    try:
+        pixels = int(parts[0])
+        noise = float(parts[2]) if len(parts) > 2 else 0.0
+    except ValueError:
+        _fail(f"sensor must look like PIXELS[:MODE[:NOISE_PX]], got {text!r}")
+    mode = parts[1] if len(parts) > 1 and parts[1] else "center"
+    return SensorModel(pixels=pixels, mode=mode, noise_std=noise)
