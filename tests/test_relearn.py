@@ -1,0 +1,120 @@
+"""Change detection from the cameras alone, and the fast re-learning response."""
+
+import numpy as np
+import pytest
+
+from vmc import Config, ConfigError, Learner, positioning_error
+from vmc.relearn import ReLearner, RelearnConfig, node_spacing
+
+
+def _feed(detector, misses, start=0):
+    """Present gross misses of the given sizes (K networks, one value per step)."""
+    fired = []
+    for i, e in enumerate(misses):
+        u = np.zeros((detector.K, 4))
+        v = np.zeros((detector.K, 4))
+        v[:, 0] = e
+        if detector.observe(start + i, u, v, np.ones((detector.K, 4))).any():
+            fired.append(start + i)
+    return fired
+
+
+def test_detector_fires_soon_after_a_jump_and_not_on_falling_noisy_errors():
+    rng = np.random.default_rng(0)
+    c = RelearnConfig(window=25, reference=300, factor=3.0, warmup=0)
+    falling = 0.01 * np.exp(-np.arange(3000) / 1500) * rng.lognormal(0, 0.8, 3000)  # heavy-tailed, falling
+    d = ReLearner(c, K=1)
+    assert _feed(d, falling) == []
+    jump = 10 * falling[-1] * rng.lognormal(0, 0.8, 100)
+    fired = _feed(d, jump, start=3000)
+    assert len(fired) == 1 and 3000 < fired[0] <= 3000 + c.window  # once, within a window
+    assert d.alarms == [(0, fired[0])] and d.responding(fired[0] + 10).all()
+
+
+def test_detector_waits_for_the_warmup():
+    d = ReLearner(RelearnConfig(warmup=1000, reference=50, window=10), K=2)
+    assert _feed(d, [0.001] * 100 + [1.0] * 100) == []
+    assert _feed(d, [0.001] * 100 + [1.0] * 50, start=1000) != []
+
+
+def test_relearn_options_are_checked():
+    for kwargs in ({"factor": 1.0}, {"window": 0}, {"strength": 1.5}, {"radius": -1}, {"warmup": 1.5},
+                   {"a_strength": 2}, {"w_strength": -0.1}):
+        with pytest.raises(ConfigError) as err:
+            RelearnConfig(**kwargs)
+        assert "\n" not in str(err.value)
+    with pytest.raises(ConfigError):
+        Config(relearn={"factor": 3})
+    assert Config().relearn is None and Learner(Config(lattice_shape=(3, 4, 2))).relearn is None
+
+
+def test_detection_alone_leaves_learning_bit_identical():
+    plain = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1)))
+    watched = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1), relearn=RelearnConfig(respond=False)))
+    plain.step(400)
+    watched.step(400)
+    for name in ("w", "theta", "A"):
+        assert np.array_equal(getattr(plain, name), getattr(watched, name))
+
+
+def test_node_spacing_of_a_regular_grid():
+    g = np.stack(np.meshgrid(np.arange(4), np.arange(3), np.arange(2), [0.0], indexing="ij"), -1).reshape(-1, 4)
+    assert node_spacing(0.01 * g, np.ones(4)) == pytest.approx(0.01)
+
+
+@pytest.fixture(scope="module")
+def trained_pair():
+    """Two learners trained identically for 5000 steps, one with fast re-learning switched on."""
+    out = []
+    for relearn in (None, RelearnConfig()):
+        learner = Learner(Config(seeds=(0, 1), relearn=relearn))
+        learner.step(5000)
+        out.append(learner)
+    return out
+
+
+def test_a_real_change_fires_the_alarm_and_the_response_recovers_faster(trained_pair):
+    book, fast = trained_pair
+    assert fast.relearn.alarms == []  # no false alarm in 5000 steps of normal learning
+    assert np.array_equal(book.theta, fast.theta)  # without an alarm, the same learning
+    for learner in (book, fast):
+        learner.extend_last_segment()
+    fast.step(30)
+    assert sorted(k for k, _ in fast.relearn.alarms) == [0, 1]
+    assert all(5000 < t <= 5030 for _, t in fast.relearn.alarms)  # noticed within 30 steps
+    book.step(300)
+    fast.step(270)
+    e_book, e_fast = positioning_error(book, 500)[:, 1], positioning_error(fast, 500)[:, 1]
+    assert np.all(e_fast < 0.6 * e_book)
+
+
+@pytest.mark.slow
+def test_no_false_alarms_in_a_full_run_of_8_seeds():
+    """10 000 steps of normal learning in 8 seeds: the detector never fires; largest ratio well below."""
+    learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
+    worst = 0.0
+    while learner.t < 10_000:
+        learner.step(1)
+        if learner.t >= learner.config.relearn.warmup:
+            worst = max(worst, float(np.nanmax(learner.relearn.ratio())))
+    assert learner.relearn.alarms == []
+    assert worst < 0.6 * learner.config.relearn.factor  # measured 2.7 (t ≈ 7000-9000) against 5
+
+
+@pytest.mark.slow
+def test_fast_relearning_after_the_extension_8_seeds():
+    """The issue's protocol: extension at 7000; 300 steps later, and at 10 000."""
+    result = {}
+    for name, relearn in (("book", None), ("relearn", RelearnConfig())):
+        learner = Learner(Config(seeds=tuple(range(8)), relearn=relearn))
+        learner.step(7000)
+        pre = np.median(positioning_error(learner, 1000)[:, 1])
+        learner.extend_last_segment()
+        learner.step(300)
+        at300 = np.median(positioning_error(learner, 1000)[:, 1])
+        learner.step(2700)
+        result[name] = (pre, at300, np.median(positioning_error(learner, 1000)[:, 1]))
+    pre, at300, final = result["relearn"]
+    assert at300 < 1.7 * pre  # measured 1.52x with these seeds (docs/beyond-the-book.md)
+    assert at300 < 0.35 * result["book"][1]
+    assert final <= 1.05 * result["book"][2]  # no loss of final accuracy
