@@ -17,24 +17,36 @@ from .robot import ArmModel
 class World:
     """Arm + stereo cameras + work space; the arm's last segment can be lengthened and restored."""
 
-    def __init__(self, arm: ArmModel, cameras: StereoPair, workspace: WorkSpace):
+    def __init__(self, arm: ArmModel, cameras: StereoPair, workspace: WorkSpace, sensors=None):
         self.base_arm = arm
         self.arm = arm
         self.cameras = cameras
+        self.base_cameras = cameras
         self.workspace = workspace
+        # vmc.sensors.SensorArray or None (ideal pinhole images): what the cameras report.
+        self.sensors = sensors
 
     @classmethod
     def from_config(cls, config: Config) -> "World":
-        return cls(ArmModel.from_urdf(config.arm, config.ee_link), config.cameras, config.workspace)
+        sensors = None
+        if getattr(config, "sensors", None) is not None:
+            from .sensors import SensorArray
+
+            sensors = SensorArray.fit(config.sensors, config.cameras, config.workspace, list(config.seeds))
+        return cls(ArmModel.from_urdf(config.arm, config.ee_link), config.cameras, config.workspace, sensors)
 
     # --- what the learner may call ---------------------------------------------------------
 
     def look(self, points: np.ndarray) -> np.ndarray:
         """Camera images u (..., 4) of world points (..., 3)."""
+        if self.sensors is not None:
+            return self.sensors.apply(self.cameras.see(points))
         return self.cameras.see(points)
 
     def move(self, theta: np.ndarray) -> np.ndarray:
         """Command joint angles (..., L); return where the cameras see the end effector (..., 4)."""
+        if self.sensors is not None:
+            return self.sensors.apply(self.cameras.see(self.arm.forward(theta)))
         return self.cameras.see(self.arm.forward(theta))
 
     # --- changes to the world (the learner is never told) -----------------------------------
@@ -54,3 +66,19 @@ class World:
 
     def set_cameras(self, cameras: StereoPair) -> None:
         self.cameras = cameras
+
+    def shift_camera(self, index: int, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0,
+                     yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> StereoPair:
+        """Move camera `index` (0 or 1) by (dx, dy, dz) and turn it (PinholeCamera.moved); cumulative."""
+        if index not in (0, 1):
+            raise ValueError(f"camera index must be 0 or 1, got {index}")
+        self.cameras = self.cameras.replaced(index, self.cameras.cameras[index].moved(dx, dy, dz, yaw_deg, pitch_deg))
+        return self.cameras
+
+    @property
+    def cameras_moved(self) -> bool:
+        return self.cameras is not self.base_cameras
+
+    def restore_cameras(self) -> StereoPair:
+        self.cameras = self.base_cameras
+        return self.cameras
