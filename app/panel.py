@@ -76,8 +76,6 @@ class Panel:
             self._on_click(self.extend_button, lambda _: self._do(session.extend))
             self._on_click(self.restore_button, lambda _: self._do(session.restore))
             self._on_click(self.trace_button, lambda _: self._do(session.trace_diagonal))
-        with gui.add_folder("Nudge camera 2"):
-            self._camera_controls(gui)
         with gui.add_folder("Positioning error"):
             self.plot = gui.add_uplot(data=_plot_data(session.snapshot()), series=_SERIES,
                                       scales={"x": {"time": False}, "y": {"distr": 3}},
@@ -90,6 +88,8 @@ class Panel:
                              for i, f in enumerate(frames)]
         with gui.add_folder("Reach for the target"):
             self._reach_controls(gui)
+        with gui.add_folder("Nudge camera 2"):
+            self._camera_controls(gui)
         with gui.add_folder("Schedules", expand_by_default=True):
             self._schedule_controls(gui)
         with gui.add_folder("Next network (at Reset)", expand_by_default=False):
@@ -249,6 +249,8 @@ class Panel:
             self._do(self.session.set_schedules, **{key: value})
 
     def _set_speed(self, value) -> None:
+        if self._syncing:
+            return
         if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= SPEED_MAX):
             self.error = f"speed must lie in 0..{SPEED_MAX:g} on the slider (log10 steps/s), got {value}"
             self._refused()
@@ -350,9 +352,8 @@ class Panel:
         self.pause_button.disabled = not snap.running or self.view_only
         if self.reach_toggle.value:
             self.reach_text.content = reach_text(snap.reach)
-        self.options_text.content = (f"Now: {snap.options.describe()} next; this network: "
-                                     f"{'neural gas' if snap.input_map == 'gas' else 'Kohonen lattice'}"
-                                     + (", camera 2 moved" if snap.cameras_moved else "") + ". Press Reset to apply.")
+        self.options_text.content = (f"**Next network** (Reset): {snap.options.describe()}.  \n"
+                                     f"This one: {snap.network}" + (", a camera moved" if snap.cameras_moved else "") + ".")
         self._sync_inputs(snap)
         if time.monotonic() - self._maps_time >= MAPS_PERIOD:
             self._refresh_maps()

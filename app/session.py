@@ -103,7 +103,16 @@ class Options:
             f"{self.pixels} px sensors ({'pixel centres' if self.sensor == 'center' else 'sub-pixel centroids'}"
             f", noise {self.noise_px:g} px)")
         return ", ".join([("neural gas" if self.input_map == "gas" else "Kohonen lattice"), cams,
-                          "fast re-learning" if self.relearn else "the book's rule"])
+                          "fast re-learning" if self.relearn else "no fast re-learning"])
+
+
+def describe_config(config: Config) -> str:
+    """The beyond-the-book choices of a network's configuration, in words (for the panel)."""
+    sensors = [s for s in (config.sensors or ()) if s is not None]
+    cams = "ideal cameras" if not sensors else "; ".join(
+        f"{s.pixels} px sensors ({s.mode}, noise {s.noise_std:g} px)" for s in dict.fromkeys(sensors))
+    return ", ".join([f"{config.n_nodes}-node " + ("neural gas" if config.input_map == "gas" else "Kohonen lattice"),
+                      cams, "fast re-learning" if config.relearn is not None else "no fast re-learning"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,6 +160,7 @@ class Snapshot:
     robots: tuple = ROBOTS
     options: Options = Options()
     networks: int = 1  # a loaded map may hold several (one per seed); network 0 is shown
+    network: str = ""  # describe_config of the network shown
 
 
 class Session:
@@ -200,6 +210,7 @@ class Session:
     def _install(self, learner: Learner, robot: str, seed: int) -> None:
         """Make `learner` current (lock held or during __init__)."""
         self.learner, self.robot, self.seed = learner, robot, int(seed)
+        self._network = describe_config(learner.config)
         self._eval_targets = learner.config.workspace.sample(np.random.default_rng([seed, 7]), self.eval_targets)
         self.history = ErrorHistory()
         self._plan: dict[int, str] = {}
@@ -439,6 +450,7 @@ class Session:
                 cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
                 input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
                 robots=tuple(self._robots), options=self._options, networks=int(lrn.K),
+                network=self._network,
             )
 
     def _tracing(self):

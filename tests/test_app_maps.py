@@ -394,3 +394,47 @@ def test_bad_robot_flags_exit_2_with_one_line(capsys, argv, problem):
 def test_flag_combinations_that_make_no_sense(argv):
     with pytest.raises(SystemExit):
         parse_args(argv)
+
+
+# --- in a real browser (pytest -m browser) ------------------------------------------------------
+
+
+@pytest.mark.browser
+def test_browser_view_only_page_and_maps_folder(tmp_path):
+    """A view-only page shows disabled buttons; a normal page saves a map typed into the Maps folder."""
+    pytest.importorskip("playwright.sync_api")
+    from test_browser import CHROMIUM, FLAGS, _missing, open_app, wait_until
+    from playwright.sync_api import sync_playwright
+
+    missing = _missing()
+    if missing:
+        pytest.skip(missing)
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+        try:
+            app = App(port=0, environment_map=False, view_only=True, maps_dir=str(tmp_path / "vo"))
+            try:
+                page = open_app(browser, app)
+                for name in ("Step", "Run", "Reset", "Nudge camera 2"):
+                    assert page.get_by_role("button", name=name).is_disabled()
+                page.close()
+            finally:
+                app.close()
+            app = App(port=0, environment_map=False, maps_dir=str(tmp_path / "maps"))
+            try:
+                page = open_app(browser, app)
+                page.get_by_text("Maps", exact=True).click()
+                # viser's text input is not tied to its label: take the innermost row holding both.
+                row = page.locator("div").filter(has=page.locator("label", has_text="Map name")) \
+                    .filter(has=page.locator("input")).last
+                field = row.locator("input").first
+                field.fill("from-the-page")
+                field.press("Enter")
+                assert wait_until(lambda: app.panel.map_name.value == "from-the-page")
+                page.get_by_role("button", name="Save map").click()
+                assert wait_until(lambda: (tmp_path / "maps" / "from-the-page.npz").is_file())
+                page.close()
+            finally:
+                app.close()
+        finally:
+            browser.close()
