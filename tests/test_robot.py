@@ -19,7 +19,7 @@ def yourdfpy_positions(urdf, ee_link, thetas):
 def test_forward_kinematics_matches_yourdfpy(name):
     arm = ArmModel.from_urdf(name)
     rng = np.random.default_rng(1)
-    thetas = rng.uniform(-3, 3, (50, arm.n_joints))
+    thetas = rng.uniform(-3, 3, (100, arm.n_joints))  # > 64: also the batched-BLAS path
     oracle = yourdfpy_positions(yourdfpy.URDF.load(str(robot_path(name))), "end_effector", thetas)
     np.testing.assert_allclose(arm.forward(thetas), oracle, atol=1e-9)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import Learner
+from .learner import Learner, position
 
 
 def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int = 2,
@@ -23,8 +23,14 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     targets = np.asarray(targets, dtype=float)
     if targets.ndim == 2:
         targets = np.broadcast_to(targets, (learner.K,) + targets.shape)
-    u = learner.world.look(targets)
-    p = learner.position(u, corrections)
-    ends = learner.world.arm.forward(p.thetas)  # (k + 1, K, M, 3)
-    dist = np.linalg.norm(ends - targets[None], axis=-1)
+    world = learner.world
+    ends = []  # where the end effector really was after each move, (K, M, 3) each
+
+    def move(theta):
+        p = world.arm.forward(theta)
+        ends.append(p)
+        return world.look(p)  # what World.move returns, without computing the arm twice
+
+    position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
+    dist = np.linalg.norm(np.stack(ends) - targets[None], axis=-1)
     return dist.mean(axis=-1).T

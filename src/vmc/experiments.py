@@ -57,6 +57,7 @@ class Curve:
     extend_at: int | None
     seconds: float = 0.0
     diverged_at: tuple[int, ...] | None = None  # per seed: step at which it diverged, -1 if never
+    workspace_length: float = 0.7  # the work space's longest edge (the book's: 0.7)
 
     def rows(self) -> Iterable[tuple]:
         """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
@@ -109,7 +110,9 @@ class Curve:
     def summary(self) -> str:
         """A plain-text table: median [min, max] over seeds at the key steps."""
         header = f"{'step':>18}" + "".join(f"  {'error ' + n + ': median [min, max]':>29}" for n in ERROR_NAMES)
-        lines = [f"positioning error over {len(self.seeds)} seed(s) (length units; work space 0.7 long)", header]
+        length = self.workspace_length
+        lines = [f"positioning error over {len(self.seeds)} seed(s) (length units; work space {length:.4g} long)",
+                 header]
         with warnings.catch_warnings():  # all-NaN columns stay NaN in the table
             warnings.simplefilter("ignore", RuntimeWarning)
             for label, e in self.key_points():
@@ -125,8 +128,9 @@ class Curve:
                          "(the cameras lost the end effector); the statistics above leave those out")
         at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
         if at6000 is not None:
-            ok = int(np.sum(at6000[:, 1] < 0.01))
-            lines.append(f"converged (error after one correction < 0.01 at step 6000): {ok} of {len(self.seeds)} seeds")
+            limit = 0.01 * length / 0.7  # 0.01 for the book's box, scaled with the work space
+            ok = int(np.sum(at6000[:, 1] < limit))
+            lines.append(f"converged (error after one correction < {limit:.3g} at step 6000): {ok} of {len(self.seeds)} seeds")
         if self.seconds:
             lines.append(f"run time {self.seconds:.1f} s")
         return "\n".join(lines)
@@ -178,7 +182,8 @@ def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000,
     diverged_at = getattr(learner, "diverged_at", None)
     return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
                  extend_at, time.perf_counter() - started,
-                 None if diverged_at is None else tuple(int(d) for d in diverged_at))
+                 None if diverged_at is None else tuple(int(d) for d in diverged_at),
+                 learner.config.workspace.length)
 
 
 # --- the states Fig. 11.4-11.6 draw -------------------------------------------------------------

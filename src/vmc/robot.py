@@ -23,6 +23,7 @@ DEFAULT_EE_LINK = "end_effector"
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _COS_SIN_PHASE = np.array([0.0, np.pi / 2])
+_MANY = 64  # above this many configurations, forward kinematics switches to batched BLAS products
 
 
 class RobotModelError(ValueError):
@@ -240,12 +241,31 @@ class ArmModel:
         theta = np.asarray(theta, dtype=float)
         if theta.shape[-1:] != (self.n_joints,):
             raise ValueError(f"joint angles must have last dimension {self.n_joints}, got shape {theta.shape}")
+        n = theta.size // self.n_joints
+        if n > _MANY:
+            return self._forward_many(theta.reshape(n, self.n_joints)).reshape(theta.shape[:-1] + (3,))
         t = self.joint_transforms(theta)
         # Apply the chain to the tip point from the end backwards: L small mat-vec products.
+        # (Stacked products of single matrices: the result for one configuration does not
+        # depend on how many others are computed with it, which keeps lockstep runs exact.)
         p = self.tip[:, 3:]
         for j in range(self.n_joints - 1, -1, -1):
             p = t[..., j, :, :] @ p
         return p[..., :3, 0]
+
+    def _forward_many(self, theta: np.ndarray) -> np.ndarray:
+        """forward() for many configurations (n, L): one BLAS product per joint, then the chain."""
+        n, L = theta.shape
+        coef = np.empty((L, n, 4))
+        coef[..., 0] = 1.0
+        turn = theta.T if not self._any_prismatic else np.where(self.prismatic[:, None], 0.0, theta.T)
+        np.cos(turn[..., None] - _COS_SIN_PHASE, out=coef[..., 1:3])
+        coef[..., 3] = theta.T
+        t = np.matmul(coef, self._basis).reshape(L, n, 4, 4)
+        p = np.broadcast_to(self.tip[:3, 3], (n, 3))
+        for j in range(L - 1, -1, -1):
+            p = np.einsum("nij,nj->ni", t[j, :, :3, :3], p) + t[j, :, :3, 3]
+        return p
 
     def frames(self, theta: np.ndarray) -> np.ndarray:
         """World transforms of every movable joint frame and the end effector, (..., L + 1, 4, 4)."""
