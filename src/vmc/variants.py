@@ -168,7 +168,9 @@ def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), 
 @dataclasses.dataclass
 class Recovery:
     """Per seed (K,): error just before / just after the change, steps to come back within
-    `tolerance` × the value before (-1: not within the run), the error `window` steps after, final."""
+    `tolerance` × the value before (-1: not within the run), the error `window` steps after, final;
+    median_steps: steps until the median over seeds is back within tolerance of the median before
+    (NaN: not within the run)."""
 
     before: np.ndarray
     after: np.ndarray
@@ -177,11 +179,7 @@ class Recovery:
     final: np.ndarray
     tolerance: float
     window: int
-
-    @property
-    def median_steps(self) -> float:
-        """Steps until the *median* over seeds is back within tolerance of the median before."""
-        return self._median_steps
+    median_steps: float
 
     def recovered(self, within: int | None = None) -> int:
         within = self.window if within is None else within
@@ -207,9 +205,8 @@ def recovery(curve: Curve, column: int = 1, tolerance: float = 1.5, window: int 
     ok = after_idx[med <= tolerance * med_before]
     hits = np.flatnonzero(curve.step == at + window)
     at_window = e[hits[-1]] if len(hits) else np.full(e.shape[1], np.nan)
-    r = Recovery(before, after, steps, at_window, e[-1], tolerance, window)
-    r._median_steps = float(curve.step[ok[0]] - at) if len(ok) else float("nan")
-    return r
+    median_steps = float(curve.step[ok[0]] - at) if len(ok) else float("nan")
+    return Recovery(before, after, steps, at_window, e[-1], tolerance, window, median_steps)
 
 
 # --- several variants side by side -------------------------------------------------------------
