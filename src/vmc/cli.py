@@ -65,8 +65,8 @@ def _lattice(text: str) -> tuple[int, int, int]:
         shape = tuple(int(p) for p in parts)
     except ValueError:
         shape = ()
-    if len(shape) != 3 or min(shape) < 1:
-        raise argparse.ArgumentTypeError(f"expected three sizes >= 1 like 7x12x4, got {text!r}")
+    if len(shape) != 3 or min(shape) < 2:  # a lattice needs two nodes along each axis to have neighbours
+        raise argparse.ArgumentTypeError(f"expected three sizes >= 2 like 7x12x4, got {text!r}")
     return shape
 
 
@@ -89,8 +89,15 @@ def _steps_list(text: str) -> tuple[int, ...]:
 
 def _model_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("arm and network")
-    g.add_argument("--arm", default="arm3", help="a robot name in robots/ (arm3, arm5) or a URDF path (default arm3)")
+    g.add_argument("--arm", "--urdf", dest="arm", default="arm3", metavar="NAME|PATH",
+                   help="a robot name in robots/ (arm3, arm5) or a URDF path (default arm3); any serial chain "
+                        "of revolute, continuous, prismatic and fixed joints up to --ee-link")
     g.add_argument("--ee-link", default="end_effector", help="end-effector link of the URDF (default end_effector)")
+    g.add_argument("--config", default=None, metavar="FILE",
+                   help="a TOML file with the scene, lattice, schedules, init and rule (examples/*.toml, "
+                        "docs/any-robot.md); flags given here override it")
+    g.add_argument("--auto-scene", action="store_true",
+                   help="derive the work-space box and the cameras from the arm's reach (the book's set-up, scaled)")
     g.add_argument("--lattice", type=_lattice, default=(7, 12, 4), metavar="AxBxC",
                    help="lattice shape (default 7x12x4)")
     g.add_argument("--init", choices=("workspace", "book"), default="workspace",
@@ -102,12 +109,40 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="lower bounds of the initial θ_r, one per joint (default: the URDF's limits)")
     g.add_argument("--theta-high", type=_floats, default=None, metavar="a,b,c",
                    help="upper bounds of the initial θ_r, one per joint")
+    r = p.add_argument_group("the learning rule (defaults depart from the book where it does not converge; see README)")
+    r.add_argument("--metric", choices=("balanced", "euclidean"), default="balanced",
+                   help="camera-space distance: 'balanced' weighs each camera by the spread of the targets' "
+                        "images in it (default), 'euclidean' is the book's")
+    r.add_argument("--max-theta-step", type=_float, default=0.5, metavar="RAD",
+                   help="trust region of step 7: |θ* - θ_s| at most RAD (default 0.5; 0 = none, the book)")
+    r.add_argument("--null-space", choices=("learned", "none"), default="learned",
+                   help="redundant arms (more than 3 joints): 'learned' removes the null space of a learned "
+                        "forward Jacobian from A* (default; docs/redundant.md), 'none' is the book's rule")
+    r.add_argument("--null-space-explore", type=_float, default=0.05, metavar="RAD",
+                   help="with --null-space learned: one exploratory move of RAD in the learned null space per "
+                        "step, teaching the forward Jacobian (default 0.05; 0 = none)")
+    r.add_argument("--midrange-gain", type=_float, default=0.0, metavar="B",
+                   help="with --null-space learned: pull θ* toward mid-range joint angles within the null "
+                        "space, θ* -= B N (θ* - θ⁰) (eq. 11.17; default 0)")
+    r.add_argument("--book", action="store_true",
+                   help="the literal rules of the text: --init book --metric euclidean --max-theta-step 0 "
+                        "--null-space none")
     s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), SPEC.md §4")
     for name, what in SCHEDULE_FLAGS:
         flag = name.replace("_", "-")
         s.add_argument(f"--{flag}-initial", type=_float, default=None, metavar="X", help=f"{what}: initial value")
         s.add_argument(f"--{flag}-final", type=_float, default=None, metavar="X", help=f"{what}: final value")
     s.add_argument("--t-max", type=_float, default=10_000, metavar="T", help="schedule length (default 10000)")
+    x = p.add_argument_group("beyond the book (docs/beyond-the-book.md)")
+    x.add_argument("--sensor", default=None, metavar="PX[:MODE[:NOISE]]",
+                   help="real cameras: PX pixels across each sensor, MODE center (default), centroid (1/10 px) "
+                        "or exact, Gaussian noise NOISE pixels; e.g. 1024:centroid:0.3")
+    x.add_argument("--relearn", action="store_true",
+                   help="notice a sudden change from the cameras and re-learn fast (vmc.relearn)")
+    x.add_argument("--input-map", choices=("lattice", "gas"), default="lattice",
+                   help="the book's Kohonen lattice (default) or a neural gas")
+    x.add_argument("--nodes", type=_int_at_least(2), default=None, metavar="N",
+                   help="number of nodes: any N for the gas, 336, 168, 100, 50 or 24 for the lattice")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,7 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--eval-targets", type=_int_at_least(1), default=1000, metavar="M",
                    help="fresh targets per evaluation (default 1000)")
     c.add_argument("--no-plot", action="store_true", help="write curve.csv only, no curve.png")
+    c.add_argument("--shift-camera", type=int, choices=(1, 2), default=2, help="camera --shift-at moves (default 2)")
+    c.add_argument("--shift-at", type=_int_at_least(1), default=None, metavar="T",
+                   help="move camera --shift-camera after T steps (the learner is not told); no extension then")
+    c.add_argument("--shift", default="0.02,0,0.01,1,0.5", metavar="dx,dy,dz,yaw,pitch",
+                   help="the camera's move (length units) and turn (degrees) (default 0.02,0,0.01,1,0.5)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    c.add_argument("--save-final", default=None, metavar="FILE",
+                   help="save the trained networks to FILE (.npz) at the end (not if learning diverged)")
     _model_options(c)
     c.set_defaults(run=cmd_curve)
 
@@ -152,6 +194,60 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _model_options(f)
     f.set_defaults(run=cmd_figures)
+
+    m = sub.add_parser("reach", help="reach one target with a saved map: joint angles and errors",
+                       description="Load a map saved by 'vmc curve --save-final' or the app, reach the target "
+                                   "(x, y, z) with the gross move and the corrections, and print the joint "
+                                   "angles and the distance to the target after each move.")
+    m.add_argument("--map", required=True, metavar="FILE", help="a saved map (.npz)")
+    m.add_argument("xyz", type=_float, nargs=3, metavar="X", help="the target, in world length units")
+    m.add_argument("--corrections", type=_int_at_least(0), default=2, metavar="N",
+                   help="corrective moves after the gross move (default 2)")
+    m.add_argument("--network", type=_int_at_least(0), default=0, metavar="K",
+                   help="which of the map's networks (one per seed, default 0)")
+    m.set_defaults(run=cmd_reach)
+
+    pa = sub.add_parser("path", help="Fig. 11.10: the arm along the work space's diagonal (path_<arm>.png, smoothness)",
+                        description="Learn with several seeds in lockstep, then command the end effector along the "
+                                    "work space's diagonal and measure the largest joint-angle jump between "
+                                    "consecutive points against the typical one (docs/redundant.md).")
+    pa.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
+    pa.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")
+    pa.add_argument("--seed-base", type=_int_at_least(0), default=0, metavar="S",
+                    help="seeds are S, S+1, ..., S+K-1 (default 0)")
+    pa.add_argument("--steps", type=_int_at_least(0), default=6000, metavar="T",
+                    help="learning steps before the path (default 6000)")
+    pa.add_argument("--points", type=_int_at_least(2), default=50, metavar="M", help="path points (default 50)")
+    pa.add_argument("--corrections", type=_int_at_least(0), default=1, metavar="C",
+                    help="corrective moves at each path point (default 1)")
+    _model_options(pa)
+    pa.set_defaults(run=cmd_path)
+
+    v = sub.add_parser("compare", help="several variants side by side in one figure: compare.csv/png/md",
+                       description="Run each VARIANT (all seeds in lockstep) under the same protocol and change "
+                                   "of the world; one CSV, one figure, a Markdown table with recovery steps.")
+    v.add_argument("variants", nargs="+", metavar="VARIANT",
+                   help="book, relearn, gas[:N], lattice[:N], sensor:PX[:MODE[:NOISE]]; join parts with '+', "
+                        "e.g. relearn+sensor:1024")
+    v.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
+    v.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")
+    v.add_argument("--steps", type=_int_at_least(1), default=10_000, metavar="T", help="learning steps (default 10000)")
+    v.add_argument("--change", choices=("extend", "shift", "none"), default="extend",
+                   help="what happens to the world at --change-at (default extend)")
+    v.add_argument("--change-at", type=_int_at_least(1), default=7000, metavar="T", help="(default 7000)")
+    v.add_argument("--shift-camera", type=int, choices=(1, 2), default=2, help="camera that --change shift moves")
+    v.add_argument("--shift", default="0.02,0,0.01,1,0.5", metavar="dx,dy,dz,yaw,pitch",
+                   help="the camera's move and turn (default 0.02,0,0.01,1,0.5)")
+    v.add_argument("--eval-every", type=_int_at_least(1), default=100, metavar="T", help="(default 100)")
+    v.add_argument("--dense-every", type=_int_at_least(1), default=25, metavar="T",
+                   help="steps between evaluations in the --dense-span steps after the change (default 25)")
+    v.add_argument("--dense-span", type=_int_at_least(0), default=500, metavar="T", help="(default 500)")
+    v.add_argument("--eval-targets", type=_int_at_least(1), default=1000, metavar="M", help="(default 1000)")
+    v.add_argument("--title", default=None, help="figure title")
+    v.add_argument("--no-plot", action="store_true", help="no compare.png")
+    v.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _model_options(v)
+    v.set_defaults(run=cmd_compare)
 
     b = sub.add_parser("bench", help="speed: learning steps per second, evaluation and full-curve times",
                        description="Measure the learner's speed on this machine against a plain NumPy reference.")
@@ -170,12 +266,55 @@ def config_from_args(args, seeds: tuple[int, ...]):
             value = getattr(args, f"{name}_{end}")
             if value is not None:
                 values[f"{name}_{end}"] = value
-    return Config(
+    book = getattr(args, "book", False)
+    step = None if (book or args.max_theta_step == 0) else args.max_theta_step
+    config = Config(
         arm=args.arm, ee_link=args.ee_link, lattice_shape=args.lattice, seeds=seeds,
         schedules=Schedules.from_values(t_max=args.t_max, **values),
-        init=InitConfig(kind=args.init, a_range=args.a_range, theta_low=args.theta_low, theta_high=args.theta_high),
+        init=InitConfig(kind="book" if book else args.init, a_range=args.a_range, theta_low=args.theta_low,
+                        theta_high=args.theta_high),
+        metric="euclidean" if book else args.metric,
+        max_theta_step=step,
         extension=getattr(args, "extension", 0.05),
+        null_space="none" if book else args.null_space,
+        null_space_explore=args.null_space_explore,
+        midrange_gain=args.midrange_gain,
     )
+    from .variants import apply_flags
+
+    return apply_flags(_with_scene(config, args, values), args)
+
+
+# Config fields the model options set, with the flags and their defaults: with --config, a flag
+# that differs from its default overrides the file.
+_FLAG_FIELDS = {
+    "arm": (("arm", "arm3"),), "ee_link": (("ee_link", "end_effector"),), "lattice_shape": (("lattice", (7, 12, 4)),),
+    "init": (("init", "workspace"), ("a_range", None), ("theta_low", None), ("theta_high", None), ("book", False)),
+    "metric": (("metric", "balanced"), ("book", False)), "max_theta_step": (("max_theta_step", 0.5), ("book", False)),
+    "extension": (("extension", 0.05),),
+}
+
+
+def _with_scene(config, args, schedule_values: dict):
+    """Apply --config FILE and --auto-scene to the flags' `config`; check the scene of any arm."""
+    from .config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
+
+    if getattr(args, "config", None):
+        overrides = {field: getattr(config, field) for field, flags in _FLAG_FIELDS.items()
+                     if any(getattr(args, flag, default) != default for flag, default in flags)}
+        default_seeds = getattr(args, "seeds", 8) == 8 and getattr(args, "seed_base", 0) == 0 \
+            and getattr(args, "seed", 0) == 0
+        t_max = None if args.t_max == 10_000 else args.t_max
+        return merge_with_file(args.config, overrides, schedule_values=schedule_values, t_max=t_max,
+                               auto=True if args.auto_scene else None, seeds=None if default_seeds else config.seeds,
+                               default_seeds=config.seeds)
+    if args.auto_scene:
+        config = with_auto_scene(config)
+        check_config(config, "--auto-scene", reach=False, names=FLAG_NAMES)
+    else:  # joint counts, extension; and the book's scene may not suit another arm: say so
+        check_config(config, f"arm {os.path.basename(str(config.arm))}", names=FLAG_NAMES,
+                     reach=config.arm not in ("arm3", "arm5"))
+    return config
 
 
 class Progress:
@@ -219,6 +358,7 @@ def _out_dir(path: str) -> str:
 
 def cmd_curve(args) -> int:
     from .experiments import run_curve
+    from .learner import Learner
 
     if args.no_extend:
         extend_at = None
@@ -230,8 +370,17 @@ def cmd_curve(args) -> int:
         raise UsageError(f"--extend-at {extend_at} lies beyond --steps {args.steps} (use --no-extend to skip)")
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
     out = _out_dir(args.out)
+    if args.save_final is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.save_final))):
+        raise UsageError(f"--save-final {args.save_final}: folder {os.path.dirname(args.save_final)!r} does not exist")
+    if args.shift_at is not None:
+        from .variants import change_from_args, curve_with_change
+
+        written = curve_with_change(config, change_from_args(args, args.steps), args, Progress("curve", not args.quiet))
+        print("wrote " + ", ".join(written))
+        return 0
+    learner = Learner(config)
     curve = run_curve(config, steps=args.steps, extend_at=extend_at, eval_every=args.eval_every,
-                      eval_targets=args.eval_targets, progress=Progress("curve", not args.quiet))
+                      eval_targets=args.eval_targets, progress=Progress("curve", not args.quiet), learner=learner)
     csv_path = os.path.join(out, "curve.csv")
     curve.write_csv(csv_path)
     written = [csv_path]
@@ -244,6 +393,16 @@ def cmd_curve(args) -> int:
                                      f"σ' {sigma_out.initial:g} → {sigma_out.final:g}")
         written.append(png)
     print(curve.summary())
+    if args.save_final is not None:
+        from .persistence import save_learner
+
+        if learner.diverged.any():  # never write a broken map (nor over a good one)
+            print("wrote " + ", ".join(written))
+            idx = learner.diverged.nonzero()[0]
+            where = ", ".join(f"seed {config.seeds[i]} at step {learner.diverged_at[i]}" for i in idx)
+            print(f"vmc: error: learning diverged ({where}); not saving {args.save_final}", file=sys.stderr)
+            return 1
+        written.append(str(save_learner(learner, args.save_final)))
     print("wrote " + ", ".join(written))
     return 0
 
@@ -260,6 +419,65 @@ def cmd_figures(args) -> int:
     return 0
 
 
+def cmd_reach(args) -> int:
+    import numpy as np
+
+    from .persistence import load_learner
+
+    learner = load_learner(args.map)
+    if args.network >= learner.K:
+        raise UsageError(f"--network {args.network}: the map has {learner.K} network(s), 0..{learner.K - 1}")
+    r = learner.reach(args.xyz, corrections=args.corrections, network=args.network)
+    arm = learner.world.arm
+    np.set_printoptions(precision=5, suppress=True)
+    print(f"map {args.map}: {arm.name}, {learner.t} steps, seed {learner.config.seeds[args.network]}"
+          f"{', last segment extended' if learner.extended else ''}")
+    where = "inside" if r["inside_workspace"] else "OUTSIDE"
+    print(f"target ({', '.join(f'{x:g}' for x in args.xyz)}), {where} the work space; joints: {', '.join(arm.joint_names)}")
+    for i, (theta, error) in enumerate(zip(r["thetas"], r["errors"])):
+        label = "gross move" if i == 0 else f"correction {i}"
+        print(f"{label:>13}: θ = ({', '.join(f'{v:+.5f}' for v in theta)})  error {error:.6f}")
+    return 0
+
+
+def cmd_path(args) -> int:
+    from .paths import path_test
+
+    config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
+    report = path_test(config, steps=args.steps, n_points=args.points, corrections=args.corrections,
+                       out=_out_dir(args.out))
+    print(report.summary())
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .variants import Change, compare, parse_shift, parse_variant, table
+
+    base = config_from_args(args, tuple(range(args.seeds)))
+    variants = [parse_variant(token, base) for token in args.variants]
+    if args.change == "none":
+        change = Change("none", 0)
+    elif args.change == "shift":
+        change = Change("shift", args.change_at, camera=args.shift_camera, shift=parse_shift(args.shift))
+    else:
+        change = Change("extend", args.change_at)
+    if change.kind != "none" and change.at > args.steps:
+        raise UsageError(f"--change-at {change.at} lies beyond --steps {args.steps}")
+    out = _out_dir(args.out)
+    bars = {}
+
+    def progress(name, t, total):
+        bars.setdefault(name, Progress(f"compare {name}", not args.quiet))(t, total)
+
+    command = "vmc compare " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["compare"] else ""
+    results = compare(variants, out, args.steps, change, args.eval_every, args.dense_every, args.dense_span,
+                      args.eval_targets, args.title, not args.no_plot, progress, command)
+    print(table(results))
+    print("wrote " + ", ".join(os.path.join(out, f) for f in
+                               ("compare.csv", "compare.md") + (() if args.no_plot else ("compare.png",))))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import run_bench
 
@@ -269,6 +487,7 @@ def cmd_bench(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError
+    from .persistence import MapFileError
     from .robot import RobotModelError
 
     parser = build_parser()
@@ -278,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return EXIT_USAGE
         return args.run(args)
-    except (UsageError, ConfigError, RobotModelError) as exc:
+    except (UsageError, ConfigError, RobotModelError, MapFileError) as exc:
         print(f"vmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...

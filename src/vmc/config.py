@@ -14,6 +14,9 @@ from typing import Sequence
 import numpy as np
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from .neural_gas import GasConfig
+from .relearn import RelearnConfig
+from .sensors import SensorModel
 
 
 class ConfigError(ValueError):
@@ -145,6 +148,8 @@ class WorkSpace:
 
     def sample_each(self, rngs: list[np.random.Generator]) -> np.ndarray:
         """One target per generator, (len(rngs), 3); the same numbers as `sample(rng, 1)` each."""
+        if len(rngs) == 1:
+            return self._low + rngs[0].random((1, 3)) * self._size
         return self._low + np.stack([rng.random(3) for rng in rngs]) * self._size
 
     def contains(self, points: np.ndarray) -> np.ndarray:
@@ -158,6 +163,8 @@ class WorkSpace:
 
 INIT_KINDS = ("workspace", "book")
 METRICS = ("balanced", "euclidean")
+INPUT_MAPS = ("lattice", "gas")
+NULL_SPACE_MODES = ("none", "learned")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,8 +225,29 @@ class Config:
     # Trust region of step 7: |θ* - θ_s| = |δ1 A_s (u - v_i)| is scaled down to at most this many
     # radians (joint-space norm); None is the book's unbounded step.
     max_theta_step: float | None = 0.5
+    # Redundant arms, more joints than the 3 task dimensions (vmc.redundant, docs/redundant.md).
+    # "learned": learn a forward Jacobian B_r (4 × L) per node from the moves the arm makes, and in
+    # step 7 remove the part of A* in B_s's null space N_s: A* -= null_space_gain N_s A* (the
+    # minimum-norm inverse of eq. 11.21), and pull θ* to mid-range within it: θ* -= midrange_gain
+    # N_s (θ* - θ⁰) (eq. 11.17). "none": the book's rule. Nothing changes for a 3-joint arm.
+    null_space: str = "learned"
+    null_space_gain: float = 1.0
+    midrange_gain: float = 0.0
+    # With null_space="learned": one extra move per learning step, this many radians from θ_f in
+    # a random direction of the learned null space; what the cameras see of it teaches B_r the
+    # directions the corrective moves never take (0: no extra move, B_r then goes wrong).
+    null_space_explore: float = 0.05
     # How much "extend the last segment" lengthens it (SPEC.md §1).
     extension: float = 0.05
+    # Beyond the book (docs/beyond-the-book.md). Real cameras: one SensorModel (or None, ideal) per
+    # camera, applied inside World.look/move (vmc.sensors); None: ideal pinhole images.
+    sensors: tuple | None = None
+    # Fast re-learning after a change noticed from the cameras (vmc.relearn); None: the book's rule.
+    relearn: RelearnConfig | None = None
+    # Input map: "lattice" (the book's Kohonen lattice) or "gas" (neural gas, vmc.neural_gas; the
+    # node count is that of lattice_shape, its geometry unused); `gas` its λ schedules.
+    input_map: str = "lattice"
+    gas: GasConfig = GasConfig()
 
     def __post_init__(self):
         shape = tuple(self.lattice_shape)
@@ -239,6 +267,25 @@ class Config:
             object.__setattr__(self, "max_theta_step",
                                _number("max_theta_step", self.max_theta_step, positive=True))
         object.__setattr__(self, "extension", _number("extension", self.extension))
+        if self.null_space not in NULL_SPACE_MODES:
+            raise ConfigError(f"unknown null_space {self.null_space!r}; choose one of {list(NULL_SPACE_MODES)}")
+        for field in ("null_space_gain", "midrange_gain"):
+            value = _number(field, getattr(self, field), minimum=0)
+            if value > 1:
+                raise ConfigError(f"{field} must lie in [0, 1], got {value}")
+            object.__setattr__(self, field, value)
+        object.__setattr__(self, "null_space_explore", _number("null_space_explore", self.null_space_explore, minimum=0))
+        if self.sensors is not None:
+            sensors = tuple(self.sensors)
+            if len(sensors) != 2 or not all(x is None or isinstance(x, SensorModel) for x in sensors):
+                raise ConfigError("sensors must be a pair of SensorModel (or None for an ideal camera)")
+            object.__setattr__(self, "sensors", None if sensors == (None, None) else sensors)
+        if self.relearn is not None and not isinstance(self.relearn, RelearnConfig):
+            raise ConfigError(f"relearn must be a RelearnConfig or None, got {self.relearn!r}")
+        if self.input_map not in INPUT_MAPS:
+            raise ConfigError(f"unknown input_map {self.input_map!r}; choose one of {list(INPUT_MAPS)}")
+        if not isinstance(self.gas, GasConfig):
+            raise ConfigError(f"gas must be a GasConfig, got {self.gas!r}")
         if not isinstance(self.cameras, StereoPair):
             raise ConfigError("cameras must be a StereoPair of two PinholeCamera")
         for cam in self.cameras.cameras:
@@ -249,8 +296,10 @@ class Config:
 
     @classmethod
     def book(cls, **changes) -> "Config":
-        """The literal text: book init (θ_r in front, A ±10), Euclidean camera space, no trust region."""
-        return cls(**{"init": InitConfig(kind="book"), "metric": "euclidean", "max_theta_step": None, **changes})
+        """The literal text: book init (θ_r in front, A ±10), Euclidean camera space, no trust region,
+        no null-space corrections."""
+        return cls(**{"init": InitConfig(kind="book"), "metric": "euclidean", "max_theta_step": None,
+                      "null_space": "none", **changes})
 
     @property
     def n_nodes(self) -> int:

@@ -18,6 +18,9 @@ import numpy as np
 
 from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
+from .neural_gas import NeuralGas
+from .relearn import ReLearner
+from .redundant import NullSpaceResolver, midrange
 from .world import World
 
 
@@ -127,6 +130,17 @@ class Learner:
         self.diverged_at = np.full(self.K, -1, dtype=np.int64)  # step of divergence, -1 if none
         self.last: Movement | None = None
         self.w, self.theta, self.A = self._initial_state(init_rngs)
+        # Redundant arm (L > 3): the learned null-space corrections of vmc.redundant, if enabled.
+        self.redundancy = None
+        # Beyond the book: the neural-gas input map and fast re-learning, if configured.
+        self.gas = NeuralGas(config.gas, self.N, config.schedules.eps.t_max) if config.input_map == "gas" else None
+        self.relearn = ReLearner(config.relearn, self.K) if config.relearn is not None else None
+        if config.null_space == "learned" and self.L > len(config.lattice_shape):
+            self.redundancy = NullSpaceResolver(
+                self.K, self.N, self.L, 4, len(config.lattice_shape), midrange(self.world.arm.lower, self.world.arm.upper),
+                self.metric, config.null_space_gain, config.midrange_gain, config.null_space_explore,
+                self.world.move, [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+                                  for seed in config.seeds])
 
     # --- initial state ----------------------------------------------------------------------
 
@@ -213,7 +227,18 @@ class Learner:
         for _ in range(n):
             self._step()
 
-    def _step(self) -> None:
+    def learn_at(self, target_xyz) -> None:
+        """One learning step with the target placed at `target_xyz` (3,) or (K, 3) instead of drawn.
+
+        For a person placing targets by hand (the app's "learn while reaching"); the learner
+        still sees only the target's camera image. The training generators are not advanced.
+        """
+        x = np.broadcast_to(np.asarray(target_xyz, dtype=float), (self.K, 3))
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"target must be finite, got {np.asarray(target_xyz).tolist()}")
+        self._step(x.copy())
+
+    def _step(self, x: np.ndarray | None = None) -> None:
         cfg, world = self.config, self.world
         sch = cfg.schedules
         t = float(self.t)
@@ -221,13 +246,15 @@ class Learner:
         w, theta, A = self.w, self.theta, self.A
 
         # 1. A random target in the work space (per network, from its own generator).
-        x = cfg.workspace.sample_each(self.train_rngs)
+        if x is None:
+            x = cfg.workspace.sample_each(self.train_rngs)
         # 2. The cameras see it.
         u = world.look(x)
         # 3. Winner s = argmin_r |w_r - u|.
         diff = u[:, None, :] - w  # (K, N, 4), reused in step 6
         m = self.metric  # (K, 4) diagonal camera-space metric
-        s = np.einsum("kni,kni,ki->kn", diff, diff, m).argmin(-1)
+        dist2 = np.einsum("kni,kni,ki->kn", diff, diff, m)
+        s = dist2.argmin(-1)
         w_s, theta_s, A_s = w[k, s], theta[k, s], A[k, s]
         # 4. Gross move θ_i = θ_s + A_s (u - w_s).
         theta_i = theta_s + np.einsum("kli,ki->kl", A_s, u - w_s)
@@ -241,24 +268,31 @@ class Learner:
         dv = v_f - v_i
         m_dv = dv * m
         dv2 = np.einsum("ki,ki->k", m_dv, dv)
-        a_ok = (dv2 >= cfg.min_delta_v ** 2) & (dv2 > 0)  # False also where unseen (NaN)
         theta_star = theta_s + self._bounded(d_theta)
         residual = np.einsum("kli,ki->kl", A_s, u - v_f)
-        d2 = self._d2[s]
-        h = neighbourhood(d2, sch.sigma(t)) * sch.eps(t)
-        h_out = neighbourhood(d2, sch.sigma_out(t)) * sch.eps_out(t)
-        nominal = a_ok.all() and not self._any_diverged
-        if nominal:  # the common case, without masks
+        if self.gas is None:
+            d2 = self._d2[s]
+            h = neighbourhood(d2, sch.sigma(t)) * sch.eps(t)
+            h_out = neighbourhood(d2, sch.sigma_out(t)) * sch.eps_out(t)
+        else:  # neural gas: neighbourhoods by distance rank in camera space, not on a lattice
+            h, h_out = self.gas.neighbourhoods(dist2, t, sch)
+        # The common case takes no masks: every |Δv| passed the guard (a NaN fails the test too),
+        # no network has diverged, and the estimates are finite and bounded.
+        nominal = dv2.min() >= max(cfg.min_delta_v ** 2, 1e-300) and not self._any_diverged
+        if nominal:
             A_star = A_s + (residual / dv2[:, None])[..., None] * m_dv[:, None, :]
-            healthy = (np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT) & (np.abs(theta_star).max(-1) < _THETA_LIMIT)
-            nominal = bool(healthy.all())
+            nominal = np.abs(A_star).max() < _A_LIMIT and np.abs(theta_star).max() < _THETA_LIMIT
             h_theta = h_out
         if not nominal:
+            a_ok = (dv2 >= cfg.min_delta_v ** 2) & (dv2 > 0)  # False also where unseen (NaN)
             seen = np.isfinite(dv2)  # the cameras saw both moves; an unseen one teaches nothing
             safe = np.where(a_ok, dv2, 1.0)
             A_star = A_s + np.where(a_ok[:, None, None], (residual / safe[:, None])[..., None] * m_dv[:, None, :], 0.0)
             bad = (a_ok & ~(np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT)) | (
                 seen & ~(np.abs(theta_star).max(-1) < _THETA_LIMIT))
+            # A winner whose own θ_s or A_s is not finite (state damaged after the checks above,
+            # e.g. by a later correction) makes every move unseen; that too is divergence.
+            bad |= ~(np.isfinite(A_s).all(axis=(1, 2)) & np.isfinite(theta_s).all(-1))
             # A diverged network stops learning: its state stays as it was before this step.
             self.diverged_at[bad & ~self.diverged] = self.t
             active = ~self.diverged
@@ -269,6 +303,10 @@ class Learner:
             h = h * active[:, None]
             h_theta = h_out * (seen & active)[:, None]
             h_out = h_out * (a_ok & active)[:, None]
+        if self.redundancy is not None:
+            # Redundant arm: null-space corrections of θ* and A* (vmc.redundant). Networks masked
+            # out above get zero weight in step 8, so what this does to their estimates is unused.
+            theta_star, A_star = self.redundancy.adjust(s, theta_star, A_star, theta_i, v_i, theta_f, v_f)
         # 6. Input map w_r += ε h_rs (u - w_r)  (applied after step 7 has been checked for
         #    divergence, so a diverging step changes nothing).
         diff *= h[..., None]
@@ -276,9 +314,16 @@ class Learner:
         # 8. θ_r += ε' h'_rs (θ* - θ_r),  A_r += ε' h'_rs (A* - A_r).
         theta += h_theta[..., None] * (theta_star[:, None, :] - theta)
         A += h_out[..., None, None] * (A_star[:, None] - A)
+        if self.redundancy is not None:
+            self.redundancy.learn(h_out)
+        move = Movement(x, u, s, theta_i, v_i, theta_f, v_f)
+        if self.relearn is not None:
+            # Beyond the book (vmc.relearn): watch the gross misses; after a change, pass the
+            # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
+            self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
 
         self.t += 1
-        self.last = Movement(x, u, s, theta_i, v_i, theta_f, v_f)
+        self.last = move
 
     @property
     def diverged(self) -> np.ndarray:
@@ -300,8 +345,10 @@ class Learner:
         limit = self.config.max_theta_step
         if limit is None:
             return d_theta
-        norm = np.sqrt(np.einsum("kl,kl->k", d_theta, d_theta))
-        return d_theta * np.minimum(1.0, limit / np.maximum(norm, 1e-300))[:, None]
+        norm2 = np.einsum("kl,kl->k", d_theta, d_theta)
+        if norm2.max() <= limit * limit:  # inside the region (NaN falls through to the scaling)
+            return d_theta
+        return d_theta * np.minimum(1.0, limit / np.maximum(np.sqrt(norm2), 1e-300))[:, None]
 
     # --- using the learned maps ---------------------------------------------------------------
 
