@@ -113,22 +113,34 @@ class StereoPair:
         R = np.stack([c.rotation for c in self.cameras])  # (2, 3, 3)
         pos = np.stack([np.asarray(c.position) for c in self.cameras])
         f = np.array([c.focal_length for c in self.cameras])
-        # One (3, 6) matrix and offset give, for both cameras at once, the image-plane numerators
-        # f·x_c, f·y_c (columns 0-3) and the depths z_c (columns 4-5) in a single product.
-        rows = np.stack([f[0] * R[0, 0], f[0] * R[0, 1], f[1] * R[1, 0], f[1] * R[1, 1], R[0, 2], R[1, 2]])
-        offsets = -np.array([rows[0] @ pos[0], rows[1] @ pos[0], rows[2] @ pos[1], rows[3] @ pos[1],
-                             rows[4] @ pos[0], rows[5] @ pos[1]])
+        # One (3, 8) matrix and offset give, for both cameras at once, the image-plane numerators
+        # f·x_c, f·y_c (columns 0-3) and the depths z_c, each twice (columns 4-7), in one product.
+        rows = np.stack([f[0] * R[0, 0], f[0] * R[0, 1], f[1] * R[1, 0], f[1] * R[1, 1],
+                         R[0, 2], R[0, 2], R[1, 2], R[1, 2]])
+        origin = pos[[0, 0, 1, 1, 0, 0, 1, 1]]
         object.__setattr__(self, "_M", rows.T.copy())
-        object.__setattr__(self, "_b", offsets)
+        object.__setattr__(self, "_b", -np.einsum("ij,ij->i", rows, origin))
+
+    @property
+    def homogeneous(self) -> np.ndarray:
+        """(4, 8): homogeneous world points (x, y, z, 1) @ this = numerators (4) and depths (4)."""
+        return np.vstack([self._M, self._b])
+
+    @staticmethod
+    def divide(pc: np.ndarray) -> np.ndarray:
+        """Numerators and depths (..., 8) -> image coordinates (..., 4); NaN where depth <= 0."""
+        depth = pc[..., 4:]
+        return pc[..., :4] / np.where(depth > 0, depth, np.nan)
 
     def see(self, points: np.ndarray) -> np.ndarray:
         """Image coordinates u (..., 4) of world points (..., 3); NaN where a camera can't see."""
-        # einsum, not a BLAS product: its summation order does not depend on how many points
-        # there are, so network k of a lockstep run sees exactly what a single run would.
-        pc = np.einsum("...i,ij->...j", np.asarray(points, dtype=float), self._M)
+        points = np.asarray(points, dtype=float)
+        # A stack of one-row products: the result for a point does not depend on how many points
+        # are projected with it (one BLAS product over all of them would), so network k of a
+        # lockstep run sees exactly what a single run would.
+        pc = (points[..., None, :] @ self._M)[..., 0, :]
         pc += self._b
-        depth = pc[..., (4, 4, 5, 5)]
-        return np.divide(pc[..., :4], depth, out=np.full(depth.shape, np.nan), where=depth > 0)
+        return self.divide(pc)
 
     def replaced(self, index: int, camera: PinholeCamera) -> "StereoPair":
         cams = list(self.cameras)

@@ -119,6 +119,7 @@ class Learner:
         self.L = self.world.arm.n_joints
         self.coords = lattice_coordinates(config.lattice_shape)
         self._k = np.arange(self.K)
+        self._rates, self._scales = np.empty((2, 1)), np.empty((2, 1))
         self._d2 = squared_lattice_distances(config.lattice_shape)
         streams = [np.random.SeedSequence(seed).spawn(3) for seed in config.seeds]
         init_rngs = [np.random.default_rng(s[0]) for s in streams]
@@ -253,27 +254,25 @@ class Learner:
         # 3. Winner s = argmin_r |w_r - u|.
         diff = u[:, None, :] - w  # (K, N, 4), reused in step 6
         m = self.metric  # (K, 4) diagonal camera-space metric
-        dist2 = np.einsum("kni,kni,ki->kn", diff, diff, m)
+        dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
         s = dist2.argmin(-1)
         w_s, theta_s, A_s = w[k, s], theta[k, s], A[k, s]
         # 4. Gross move θ_i = θ_s + A_s (u - w_s).
-        theta_i = theta_s + np.einsum("kli,ki->kl", A_s, u - w_s)
+        theta_i = theta_s + (A_s @ (u - w_s)[..., None])[..., 0]
         v_i = world.move(theta_i)
         # 5. Corrective move θ_f = θ_i + A_s (u - v_i).
-        d_theta = np.einsum("kli,ki->kl", A_s, u - v_i)
+        d_theta = (A_s @ (u - v_i)[..., None])[..., 0]
         theta_f = theta_i + d_theta
         v_f = world.move(theta_f)
         # 7. θ* = θ_s + δ1 A_s (u - v_i),  A* = A_s + δ2 A_s (u - v_f) Δvᵀ,  δ1 = 1, δ2 = 1/|Δv|²
         #    (Δvᵀ and |Δv|² taken in the camera-space metric M: (M Δv)ᵀ and Δvᵀ M Δv).
         dv = v_f - v_i
         m_dv = dv * m
-        dv2 = np.einsum("ki,ki->k", m_dv, dv)
+        dv2 = (m_dv * dv).sum(-1)
         theta_star = theta_s + self._bounded(d_theta)
-        residual = np.einsum("kli,ki->kl", A_s, u - v_f)
+        residual = (A_s @ (u - v_f)[..., None])[..., 0]
         if self.gas is None:
-            d2 = self._d2[s]
-            h = neighbourhood(d2, sch.sigma(t)) * sch.eps(t)
-            h_out = neighbourhood(d2, sch.sigma_out(t)) * sch.eps_out(t)
+            h, h_out = self._neighbourhoods(s, t)
         else:  # neural gas: neighbourhoods by distance rank in camera space, not on a lattice
             h, h_out = self.gas.neighbourhoods(dist2, t, sch)
         # The common case takes no masks: every |Δv| passed the guard (a NaN fails the test too),
@@ -332,7 +331,21 @@ class Learner:
 
     @property
     def _any_diverged(self) -> bool:
-        return bool((self.diverged_at >= 0).any())
+        return bool(self.diverged_at.max() >= 0)
+
+    def _neighbourhoods(self, s: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """ε h_rs and ε' h'_rs (K, N) for winners s: both Gaussians of step 6 and 8 in one exp."""
+        sch = self.config.schedules
+        sigma, sigma_out = sch.sigma(t), sch.sigma_out(t)
+        if sigma <= 0 or sigma_out <= 0:  # σ = 0: no cooperation (1 at s, 0 elsewhere)
+            d2 = self._d2[s]
+            return neighbourhood(d2, sigma) * sch.eps(t), neighbourhood(d2, sigma_out) * sch.eps_out(t)
+        rates, scales = self._rates, self._scales  # (2, 1) each, filled in place (cheaper)
+        rates[0, 0], rates[1, 0] = -0.5 / (sigma * sigma), -0.5 / (sigma_out * sigma_out)
+        scales[0, 0], scales[1, 0] = sch.eps(t), sch.eps_out(t)
+        h = np.exp(self._d2[s][:, None, :] * rates)  # (K, 2, N)
+        h *= scales
+        return h[:, 0], h[:, 1]
 
     def check(self) -> None:
         """Raise DivergenceError if any network has diverged."""
@@ -345,7 +358,7 @@ class Learner:
         limit = self.config.max_theta_step
         if limit is None:
             return d_theta
-        norm2 = np.einsum("kl,kl->k", d_theta, d_theta)
+        norm2 = (d_theta * d_theta).sum(-1)
         if norm2.max() <= limit * limit:  # inside the region (NaN falls through to the scaling)
             return d_theta
         return d_theta * np.minimum(1.0, limit / np.maximum(np.sqrt(norm2), 1e-300))[:, None]

@@ -267,6 +267,42 @@ class ArmModel:
             p = np.einsum("nij,nj->ni", t[j, :, :3, :3], p) + t[j, :, :3, 3]
         return p
 
+    # --- the end effector as a multilinear function of (1, cos θ_j, sin θ_j) -----------------
+    #
+    # Each joint transform is linear in its coefficients (1, cos θ, sin θ) (turning) or (1, θ)
+    # (sliding), so the homogeneous end-effector position is a sum over products of one
+    # coefficient per joint: p = features(θ) @ position_tensor. For one or a few configurations
+    # this is fewer array operations than chaining 4×4 products, and any fixed linear map after
+    # it (the cameras) folds into the tensor.
+
+    @functools.cached_property
+    def _term_columns(self) -> tuple:
+        return tuple(np.array([0, 3]) if slide else slice(0, 3) for slide in self.prismatic)
+
+    @functools.cached_property
+    def position_tensor(self) -> np.ndarray:
+        """(T, 4): homogeneous end-effector position = position_features(θ) @ position_tensor."""
+        basis = self._basis.reshape(self.n_joints, 4, 4, 4)  # joint, coefficient, 4 × 4
+        q = self.tip[:, 3]
+        for j in range(self.n_joints - 1, -1, -1):
+            q = np.einsum("bik,...k->b...i", basis[j][self._term_columns[j]], q)
+        return q.reshape(-1, 4)
+
+    def position_features(self, theta: np.ndarray) -> np.ndarray:
+        """(..., T): the products of one coefficient per joint that position_tensor weighs."""
+        theta = np.asarray(theta, dtype=float)
+        coef = np.empty(theta.shape + (4,))
+        coef[..., 0] = 1.0
+        turn = theta if not self._any_prismatic else np.where(self.prismatic, 0.0, theta)
+        np.cos(turn[..., None] - _COS_SIN_PHASE, out=coef[..., 1:3])
+        if self._any_prismatic:
+            coef[..., 3] = theta
+        cols = self._term_columns
+        features = coef[..., 0, cols[0]]
+        for j in range(1, self.n_joints):
+            features = (features[..., :, None] * coef[..., j, None, cols[j]]).reshape(theta.shape[:-1] + (-1,))
+        return features
+
     def frames(self, theta: np.ndarray) -> np.ndarray:
         """World transforms of every movable joint frame and the end effector, (..., L + 1, 4, 4)."""
         t = self.joint_transforms(np.asarray(theta, dtype=float))

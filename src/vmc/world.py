@@ -14,6 +14,9 @@ from .config import Config, WorkSpace
 from .robot import ArmModel
 
 
+_FEW = 64  # up to this many configurations, World.move uses the fused arm-and-camera map
+
+
 class World:
     """Arm + stereo cameras + work space; the arm's last segment can be lengthened and restored."""
 
@@ -25,6 +28,7 @@ class World:
         self.workspace = workspace
         # vmc.sensors.SensorArray or None (ideal pinhole images): what the cameras report.
         self.sensors = sensors
+        self._fused_key, self._fused = None, None
 
     @classmethod
     def from_config(cls, config: Config) -> "World":
@@ -45,9 +49,23 @@ class World:
 
     def move(self, theta: np.ndarray) -> np.ndarray:
         """Command joint angles (..., L); return where the cameras see the end effector (..., 4)."""
-        if self.sensors is not None:
-            return self.sensors.apply(self.cameras.see(self.arm.forward(theta)))
-        return self.cameras.see(self.arm.forward(theta))
+        theta = np.asarray(theta, dtype=float)
+        if theta.size <= _FEW * theta.shape[-1]:
+            # A few configurations (a learning step): arm and cameras as one multilinear map.
+            # Row by row (a stack of one-row products), so lockstep networks stay exact.
+            pc = (self.arm.position_features(theta)[..., None, :] @ self._arm_to_image())[..., 0, :]
+            u = self.cameras.divide(pc)
+        else:
+            u = self.cameras.see(self.arm.forward(theta))
+        return u if self.sensors is None else self.sensors.apply(u)
+
+    def _arm_to_image(self) -> np.ndarray:
+        """(T, 8): position features -> camera numerators and depths, for the current arm and cameras."""
+        key = self._fused_key
+        if key is None or key[0] is not self.arm or key[1] is not self.cameras:  # by identity: cheap
+            self._fused = self.arm.position_tensor @ self.cameras.homogeneous
+            self._fused_key = (self.arm, self.cameras)
+        return self._fused
 
     # --- changes to the world (the learner is never told) -----------------------------------
 
