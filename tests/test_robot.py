@@ -148,3 +148,13 @@ def test_impossible_lengthening():
         arm.lengthened(-1.0)
     with pytest.raises(ValueError, match="finite"):
         arm.lengthened(float("nan"))
+
+
+@pytest.mark.parametrize("source", ["arm3", "arm5", "prismatic"])
+def test_multilinear_form_equals_the_chain(source):
+    """World.move's fast path: position_features(θ) @ position_tensor is forward kinematics."""
+    arm = ArmModel.from_urdf(_write(PRISMATIC_URDF), ee_link="tool") if source == "prismatic" else ArmModel.from_urdf(source)
+    theta = np.random.default_rng(4).uniform(-1, 1, (2, 7, arm.n_joints))
+    p = arm.position_features(theta) @ arm.position_tensor
+    np.testing.assert_allclose(p[..., :3], arm.forward(theta), atol=1e-12)
+    np.testing.assert_allclose(p[..., 3], 1.0, atol=1e-12)

@@ -298,9 +298,10 @@ class ArmModel:
         if self._any_prismatic:
             coef[..., 3] = theta
         cols = self._term_columns
-        features = coef[..., 0, cols[0]]
+        features = coef[..., 0, :][..., cols[0]]
         for j in range(1, self.n_joints):
-            features = (features[..., :, None] * coef[..., j, None, cols[j]]).reshape(theta.shape[:-1] + (-1,))
+            terms = coef[..., j, :][..., cols[j]]
+            features = (features[..., :, None] * terms[..., None, :]).reshape(theta.shape[:-1] + (-1,))
         return features
 
     def frames(self, theta: np.ndarray) -> np.ndarray:
