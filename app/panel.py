@@ -32,7 +32,8 @@ SPEED_MAX = 4.0  # the speed slider is log10(steps/s); its top end means "as fas
 SCHEDULE_LABELS = {"eps": "ε", "eps_out": "ε'", "sigma": "σ", "sigma_out": "σ'"}
 SCHEDULE_RANGES = {"eps": (0.0, 1.0, 0.005), "eps_out": (0.0, 1.0, 0.005),
                    "sigma": (0.0, 6.0, 0.01), "sigma_out": (0.0, 6.0, 0.01)}
-PICTURE_PERIOD = 0.2  # s between panel picture updates (the 3-D views update at the push rate)
+PICTURE_PERIOD = 0.5  # s between panel picture updates (the 3-D views update at the push rate; the
+# pictures cost ~12 ms each time, so 2 Hz keeps the app under a fifth of a core)
 DRAG_START = (0.3, 0.0, 0.12)
 NO_MAPS = "(no maps yet)"
 MAPS_PERIOD = 2.0  # s between re-reading the maps folder

@@ -23,6 +23,11 @@ from .session import Session
 class App:
     """A running visualiser. `App(port=0)` picks a free port: read `app.port`."""
 
+    # The learner thread and the push loop share one interpreter: hand the GIL over less often
+    # (every 20 ms, not 5) so that training runs in longer stretches; drawing at 10 Hz and GUI
+    # callbacks do not notice the extra latency.
+    SWITCH_INTERVAL = 0.02
+
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0,
                  run: bool = False, push_hz: float = 10.0, environment_map: bool = True, verbose: bool = False,
                  robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False):
@@ -30,6 +35,7 @@ class App:
         folder Save and Load touch; `view_only`: every control disabled and refused server-side."""
         if not push_hz > 0:
             raise ValueError(f"push_hz must be > 0, got {push_hz}")
+        sys.setswitchinterval(self.SWITCH_INTERVAL)
         self.session = Session(robot, seed, robots=robots)
         self.view_only = bool(view_only)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)

@@ -33,6 +33,7 @@ INPUT_MAPS = ("lattice", "gas")
 NUDGE_MAX_DEG = 30.0  # one nudge turns a camera by at most this much
 BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
 SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
+EVAL_PERIOD = 0.2  # s: at most this often an evaluation for the live plot while running fast
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
 
 
@@ -515,8 +516,14 @@ class Session:
 
     def _after_steps(self, k: int = 1) -> None:
         self._total += k
-        self._done.append((time.perf_counter(), self._total))
-        if self.learner.t % self.eval_every == 0:
+        now = time.perf_counter()
+        self._done.append((now, self._total))
+        t = self.learner.t
+        # Every eval_every steps, but when running as fast as it goes no more often than the plot
+        # can show it (EVAL_PERIOD): each evaluation costs as much as a few learning steps. The
+        # book run (a plan is set) measures every eval_every steps, like Fig. 11.7.
+        throttled = self._running and self._speed is None and not self._plan
+        if t % self.eval_every == 0 and (not throttled or t % 1000 == 0 or now - self._eval_time >= EVAL_PERIOD):
             self._evaluate()
 
     def _carry_out(self, event: str) -> None:
@@ -538,6 +545,7 @@ class Session:
         self._evaluate()
 
     def _evaluate(self) -> None:
+        self._eval_time = time.perf_counter()
         err = positioning_error(self.learner, corrections=1, targets=self._eval_targets)[0]
         self.history.add(self.learner.t, float(err[0]), float(err[1]))
 
