@@ -39,7 +39,7 @@ def test_detector_waits_for_the_warmup():
 
 def test_relearn_options_are_checked():
     for kwargs in ({"factor": 1.0}, {"window": 0}, {"strength": 1.5}, {"radius": -1}, {"warmup": 1.5},
-                   {"a_strength": 2}, {"w_strength": -0.1}):
+                   {"a_strength": 2}, {"w_strength": -0.1}, {"follow": 1.5}, {"follow": -1}, {"follow_radius": 0}):
         with pytest.raises(ConfigError) as err:
             RelearnConfig(**kwargs)
         assert "\n" not in str(err.value)
@@ -118,3 +118,17 @@ def test_fast_relearning_after_the_extension_8_seeds():
     assert at300 < 1.7 * pre  # measured 1.52x with these seeds (docs/beyond-the-book.md)
     assert at300 < 0.35 * result["book"][1]
     assert final <= 1.05 * result["book"][2]  # no loss of final accuracy
+
+
+@pytest.mark.slow
+def test_fast_relearning_after_a_camera_shift_8_seeds():
+    """Camera 2 moved and turned at 7000: the input map follows the image (κ near 1 in most seeds)."""
+    learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
+    learner.step(7000)
+    pre = np.median(positioning_error(learner, 1000)[:, 1])
+    learner.world.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
+    learner.step(300)
+    at300 = np.median(positioning_error(learner, 1000)[:, 1])
+    assert sorted(k for k, _ in learner.relearn.alarms) == list(range(8))
+    assert np.median(learner.relearn.kappa) > 0.5
+    assert at300 < 1.6 * pre  # measured 1.39x with these seeds (docs/beyond-the-book.md)

@@ -21,7 +21,18 @@ typical node spacings, as σ does in the book's schedules. The w term lets the i
 image that moved (a shifted camera): averaged over targets, u - w_s is how far the image of the
 winner's cell moved. Unlike re-raising σ' (which pulls neighbours towards the winner's own θ*
 and blurs the map; measured: 0.0033 after 300 steps against 0.0015), the increment keeps each
-node's own place on the map. The book's update of the winner is left as it is; when the response
+node's own place on the map.
+
+**Camera shifts.** A shifted camera moves the images of the targets and of the arm's poses alike,
+and at t = 7000 the input map hardly moves any more. Each step the gross move also shows where the
+winner's own pose is now seen, v(θ_s) ≈ v_i + pinv(A_s)(θ_s - θ_i) (no extra movement), so its
+image moved by δ = v(θ_s) - w_s. The winners' offsets u - w_s, summed since the alarm, regress on
+the summed δ with slope ≈ 1 if the targets' images moved too (a camera) and ≈ 0 if only the arm's
+did (a lengthened segment); κ = clip(slope, 0, 1)². Then
+    w_r += κ γ'(τ) exp(-|w_r - w_s|² / 2ρ'(τ)²) δ     (γ' from `follow` to 0, ρ' 6 -> 1 spacings)
+re-anchors the input map to where the cameras now see the nodes' poses, and the θ increments
+above are passed on with weight 1 - κ. (Re-anchoring after an extension would push the map off
+the targets; there the θ increments are right.) The book's update of the winner is left as it is; when the response
 ends, the book's rule alone goes on. Nothing here depends on the lattice, so it serves the neural
 gas too. What was tried and did no better is listed in docs/beyond-the-book.md.
 """
@@ -61,6 +72,9 @@ class RelearnConfig:
     alarm, neighbours get the winner's increments with weight γ(τ) exp(-d² / 2ρ(τ)²):
     γ falls linearly from `strength` to 0, ρ shrinks from `radius` to `radius_final` node
     spacings (as σ does in the book's schedules); ΔA is passed on at `a_strength` times γ.
+    If the targets' images moved too (a camera shift, judged by κ), the input map follows the
+    image of the winner's own pose instead of θ being corrected: `follow` (times κ and the same
+    linear fall) over `follow_radius` → `radius_final` node spacings. `follow=0`: never.
     `respond=False` only detects (and records alarms); the book's rule is then untouched.
     """
 
@@ -74,6 +88,8 @@ class RelearnConfig:
     radius_final: float = 1.0
     a_strength: float = 0.5
     w_strength: float = 0.1
+    follow: float = 1.0
+    follow_radius: float = 6.0
     respond: bool = True
 
     def __post_init__(self):
@@ -84,9 +100,11 @@ class RelearnConfig:
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         object.__setattr__(self, "a_strength", _positive("a_strength", self.a_strength, minimum=0))
         object.__setattr__(self, "w_strength", _positive("w_strength", self.w_strength, minimum=0))
+        object.__setattr__(self, "follow", _positive("follow", self.follow, minimum=0))
+        object.__setattr__(self, "follow_radius", _positive("follow_radius", self.follow_radius))
         if self.factor <= 1:
             _fail(f"relearn factor must be > 1 (a rise of the error), got {self.factor}")
-        for name in ("strength", "a_strength", "w_strength"):
+        for name in ("strength", "a_strength", "w_strength", "follow"):
             if getattr(self, name) > 1:
                 _fail(f"relearn {name} must lie in [0, 1], got {getattr(self, name)}")
 
@@ -105,6 +123,9 @@ class ReLearner:
         self.alarms: list[tuple[int, int]] = []
         self.since = np.full(K, -1, dtype=np.int64)
         self.spacing = np.zeros(K)
+        self.sum_offset = np.zeros((K, 4))
+        self.sum_moved = np.zeros((K, 4))
+        self.kappa = np.zeros(K)
 
     # --- detection ----------------------------------------------------------------------------
 
@@ -154,27 +175,52 @@ class ReLearner:
         for k in np.flatnonzero(self.responding(t)):
             if self.since[k] == t:
                 self.spacing[k] = node_spacing(learner.w[k], learner.metric[k])
-            self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k], move.u[k])
+            self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k], move.u[k], move)
 
-    def _transfer(self, learner, k, t, s, d_theta, d_A, u) -> None:
-        """θ_r += g_r Δθ, A_r += a g_r ΔA for r ≠ s, g_r = γ(τ) exp(-|w_r - w_s|² / 2ρ(τ)²)."""
+    def _transfer(self, learner, k, t, s, d_theta, d_A, u, move) -> None:
+        """One step of the response in network k (see the module docstring)."""
         c = self.config
         w, m = learner.w[k], learner.metric[k]
-        frac = (t - self.since[k]) / c.duration
-        gamma = c.strength * (1.0 - frac)
-        rho = c.radius * (c.radius_final / c.radius) ** frac * self.spacing[k]
-        diff = w - w[s]
-        g = gamma * np.exp(np.einsum("ni,ni,i->n", diff, diff, m) * (-0.5 / rho ** 2))
-        g[s] = 0.0  # the winner had the book's update already
-        if not (np.all(np.isfinite(d_theta)) and np.all(np.isfinite(d_A))):
+        if not (np.all(np.isfinite(d_theta)) and np.all(np.isfinite(d_A)) and np.all(np.isfinite(u))
+                and np.all(np.isfinite(move.v_gross[k]))):
             return
-        learner.theta[k] += g[:, None] * d_theta[None, :]
+        tau = t - self.since[k]
+        frac = tau / c.duration
+        fall = 1.0 - frac
+        diff = w - w[s]
+        d2 = np.einsum("ni,ni,i->n", diff, diff, m)
+        kappa = 0.0
+        if c.follow > 0:
+            # Where the cameras now see the winner's own pose θ_s: from the gross move, seen at
+            # v_i for θ_i, and the image Jacobian that A_s inverts (pinv A_s).
+            seen_s = move.v_gross[k] + np.linalg.pinv(learner.A[k, s]) @ (learner.theta[k, s] - move.theta_gross[k])
+            moved = seen_s - w[s]
+            if tau == 0:
+                self.sum_offset[k] = 0.0
+                self.sum_moved[k] = 0.0
+            # Did the targets' images move with it? The winners' offsets u - w_s average to ~0
+            # while the map fits the images; after a camera shift they average to the same
+            # displacement as the winners' own images. κ = clip(regression of one on the other)².
+            self.sum_offset[k] += u - w[s]
+            self.sum_moved[k] += moved
+            sm = self.sum_moved[k]
+            ratio = (self.sum_offset[k] * sm * m).sum() / max((sm * sm * m).sum(), 1e-300)
+            kappa = float(np.clip(ratio, 0.0, 1.0)) ** 2
+            self.kappa[k] = kappa
+            rho_f = c.follow_radius * (min(c.radius_final, c.follow_radius) / c.follow_radius) ** frac * self.spacing[k]
+            g_f = (c.follow * kappa * fall) * np.exp(d2 * (-0.5 / rho_f ** 2))
+            w += g_f[:, None] * moved[None, :]
+        rho = c.radius * (c.radius_final / c.radius) ** frac * self.spacing[k]
+        g = (c.strength * fall) * np.exp(d2 * (-0.5 / rho ** 2))
+        g[s] = 0.0  # the winner had the book's update already
+        if kappa < 1:
+            learner.theta[k] += ((1.0 - kappa) * g)[:, None] * d_theta[None, :]
         if c.a_strength > 0:
             learner.A[k] += (c.a_strength * g)[:, None, None] * d_A[None]
-        if c.w_strength > 0 and np.all(np.isfinite(u)):
+        if c.w_strength > 0:
             # The input map follows a shifted image: the winner's offset u - w_s, averaged over
             # many targets, is how far the image of its cell has moved.
-            g[s] = gamma
+            g[s] = c.strength * fall
             w += (c.w_strength / c.strength * g)[:, None] * (u - w[s])[None, :]
 
 
