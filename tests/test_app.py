@@ -23,6 +23,7 @@ from app.__main__ import parse_args
 from app.scene import box_edges
 from app.session import Session
 from vmc import Config, Learner
+from helpers import wait_until
 
 
 def click(button) -> None:
@@ -30,12 +31,7 @@ def click(button) -> None:
 
 
 def wait_for(condition, timeout: float = 5.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(0.01)
-    return condition()
+    return wait_until(condition, timeout, poll=0.01)
 
 
 @pytest.fixture(scope="module")

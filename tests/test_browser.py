@@ -23,6 +23,7 @@ if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
     sys.path.insert(0, str(ROOT))
 
 from app import App
+from helpers import wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -73,13 +74,6 @@ def shown_step(page) -> int:
     return int(match.group(1))
 
 
-def wait_until(condition, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return condition()
 
 
 def test_page_loads_renders_and_obeys_clicks(browser, tmp_path):

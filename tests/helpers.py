@@ -1,0 +1,13 @@
+"""Small helpers shared by the tests that drive the live app."""
+
+import time
+
+
+def wait_until(condition, timeout: float = 10.0, poll: float = 0.05) -> bool:
+    """Poll `condition()` until it is true or `timeout` seconds have passed; its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(poll)
+    return condition()
