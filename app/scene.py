@@ -15,6 +15,8 @@ import viser
 import viser.transforms as vtf
 from viser.extras import ViserUrdf
 
+from vmc import WorkSpace
+
 from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
 
 PLANE_HALF_WIDTH = 0.2  # world size of a drawn image plane (half its width), for legibility
@@ -24,10 +26,7 @@ CAMERA_COLORS = ((200, 60, 60), (60, 120, 200))
 
 def box_edges(low, high) -> np.ndarray:
     """The 12 edges (12, 2, 3) of an axis-aligned box: a clean wireframe."""
-    lo, hi = np.asarray(low, float), np.asarray(high, float)
-    corners = np.array([[(hi if (i >> k) & 1 else lo)[k] for k in range(3)] for i in range(8)])
-    pairs = [(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1]
-    return corners[np.array(pairs)]
+    return WorkSpace(tuple(low), tuple(high)).edges()
 
 
 BOOK_LENGTH = 0.7  # the book's work space's longest edge: other scenes scale the drawing by length / this

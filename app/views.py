@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 
+from vmc.experiments import jacobian_test
 from vmc.lattice import lattice_edges
 
 # Colours (RGB 0-255) shared by the 3-D scene and the 2-D pictures.
@@ -106,7 +107,6 @@ class ViewBuilder:
         self.frames = tuple(ViewFrame.around(c, targets) for c in self.cameras)  # frustums, clipping
         self.crops = tuple(ViewFrame.around(c, targets, centred=False) for c in self.cameras)  # pictures
         self.edges = lattice_edges(lattice_shape) if edges else np.zeros((0, 2), dtype=int)
-        self.edge_dirs = np.eye(3) * TRIPOD_STEP
 
     def drawings(self, snap, crosses: bool = False, tripods: bool = False) -> list[Drawing]:
         """One Drawing per camera. `snap` needs w, theta, A, arm, winner, target_u, seen_gross, seen_final."""
@@ -147,10 +147,8 @@ class ViewBuilder:
         is θ_r + A_r Δu. With A_r learned the three legs are the images of a right-angled tripod.
         """
         see = lambda p: np.concatenate([cam.project(p) for cam in self.cameras], axis=-1)  # noqa: E731
-        u0 = see(ends)  # (N, 4)
-        du = see(ends[:, None, :] + self.edge_dirs[None]) - u0[:, None, :]  # (N, 3, 4)
-        theta = snap.theta[:, None, :] + np.einsum("nli,nji->njl", snap.A, du)
-        return see(snap.arm.forward(theta)).reshape(len(ends), 3, 2, 2)
+        tripods = jacobian_test(snap.arm, see, snap.theta, snap.A, TRIPOD_STEP, ends)[3]
+        return tripods.reshape(len(ends), 3, 2, 2)
 
     @staticmethod
     def _assemble(frame: ViewFrame, layers, dots) -> Drawing:

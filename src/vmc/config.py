@@ -157,9 +157,17 @@ class WorkSpace:
         return np.all((p >= self.low) & (p <= self.high), axis=-1)
 
     def corners(self) -> np.ndarray:
+        """The 8 corners (8, 3); corner i has bit k set where it is at `high` in axis k."""
         lo, hi = np.asarray(self.low), np.asarray(self.high)
         return np.array([[(hi if (i >> k) & 1 else lo)[k] for k in range(3)] for i in range(8)])
 
+    def edges(self) -> np.ndarray:
+        """The 12 edges (12, 2, 3), each along one axis: a clean wireframe."""
+        return self.corners()[BOX_EDGE_PAIRS]
+
+
+# Corner index pairs (12, 2) of a box's edges, corners numbered as in WorkSpace.corners.
+BOX_EDGE_PAIRS = np.array([(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1])
 
 INIT_KINDS = ("workspace", "book")
 METRICS = ("balanced", "euclidean")

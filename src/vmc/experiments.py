@@ -21,7 +21,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .config import Config
+from .config import BOX_EDGE_PAIRS, Config
 from .evaluation import positioning_error
 from .lattice import lattice_edges
 from .learner import Learner
@@ -211,9 +211,24 @@ class FigureState:
 
 
 def box_edges(corners: np.ndarray) -> np.ndarray:
-    """The 12 edges (12, 2, 3) of a box given by its 8 corners (corner i has bit k set for high in axis k)."""
-    pairs = [(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)]
-    return np.stack([corners[[a, b]] for a, b in pairs])
+    """The 12 edges (12, 2, 3) of a box given by its 8 corners (numbered as in WorkSpace.corners)."""
+    return np.asarray(corners)[BOX_EDGE_PAIRS]
+
+
+def jacobian_test(arm, see, theta: np.ndarray, A: np.ndarray, delta: float = 0.03, ends: np.ndarray | None = None):
+    """The test of Fig. 11.6, for every node: small moves along the box's edges commanded through A_r.
+
+    From the end effector at θ_r, the wanted image move is the image of a 3-D move of `delta` along
+    each axis; the command is θ_r + A_r Δu. `see` maps 3-D points to camera images (..., 4).
+    Returns ends (N, 3) where θ_r puts the end effector, seen (N, 4) its image, targets (N, 3, 4)
+    where the test moves should be seen and tripods (N, 3, 4) where they are. Ground truth (FK)
+    is used: this is for pictures, never for learning. `ends` may pass arm.forward(theta) if known.
+    """
+    ends = arm.forward(theta) if ends is None else ends
+    seen = see(ends)
+    targets = see(ends[:, None, :] + delta * np.eye(3)[None])
+    commanded = theta[:, None, :] + np.einsum("nli,nei->nel", A, targets - seen[:, None, :])
+    return ends, seen, targets, see(arm.forward(commanded))
 
 
 def figure_state(learner: Learner, network: int = 0, delta: float = 0.03) -> FigureState:
@@ -222,13 +237,8 @@ def figure_state(learner: Learner, network: int = 0, delta: float = 0.03) -> Fig
     w = learner.w[network].copy()
     theta = learner.theta[network]
     A = learner.A[network]
-    ends = world.arm.forward(theta)  # (N, 3), ground truth: pictures only
-    seen = world.cameras.see(ends)
-    # Test moves: the target image u of p_r + δ e for each box axis e, commanded through A_r.
-    targets = world.cameras.see(ends[:, None, :] + delta * np.eye(3)[None])  # (N, 3, 4)
-    commanded = theta[:, None, :] + np.einsum("nli,nei->nel", A, targets - seen[:, None, :])
-    tripods = world.move(commanded)
-    box = world.cameras.see(box_edges(learner.config.workspace.corners()))
+    _, seen, targets, tripods = jacobian_test(world.arm, world.look, theta, A, delta)
+    box = world.cameras.see(learner.config.workspace.edges())
     return FigureState(learner.t, w, lattice_edges(learner.config.lattice_shape), seen, tripods, targets,
                        box, delta)
 
