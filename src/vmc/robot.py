@@ -377,10 +377,6 @@ class ArmModel:
         text = self.urdf.write_xml_string()
         return text.decode() if isinstance(text, bytes) else text
 
-    def within_limits(self, theta: np.ndarray) -> np.ndarray:
-        theta = np.asarray(theta)
-        return np.all((theta >= self.lower) & (theta <= self.upper), axis=-1)
-
 
 def _lengthened_urdf(urdf, last_joint: str, ee_link: str, direction_local: np.ndarray, d: float):
     """Copy of `urdf` with the segment from `last_joint` to `ee_link` longer by `d`."""
