@@ -2,8 +2,9 @@
 
 The push loop is the only writer to the scene: it takes a snapshot of the session (a short
 lock), builds both camera views, and sends them with the arm pose as one frame, at `push_hz`.
-Training runs in the session's own thread, so drawing never throttles it; updates of the same
-property are latest-wins in viser, so a slow browser drops frames instead of queueing them.
+Training runs in the session's learner process (`trainer.py`), so drawing never throttles it;
+updates of the same property are latest-wins in viser, so a slow browser drops frames instead of
+queueing them.
 """
 
 from __future__ import annotations
@@ -23,9 +24,9 @@ from .session import Session
 class App:
     """A running visualiser. `App(port=0)` picks a free port: read `app.port`."""
 
-    # The learner thread and the push loop share one interpreter: hand the GIL over less often
-    # (every 20 ms, not 5) so that training runs in longer stretches; drawing at 10 Hz and GUI
-    # callbacks do not notice the extra latency.
+    # Should the session train in this process (no learner process could start), its thread and
+    # the push loop share one interpreter: hand the GIL over less often (every 20 ms, not 5) so
+    # that training runs in longer stretches; drawing at 10 Hz and GUI callbacks do not notice.
     SWITCH_INTERVAL = 0.02
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0,
@@ -98,7 +99,7 @@ class App:
             self._stop.wait(due - time.perf_counter())
 
     def close(self) -> None:
-        """Stop the push loop, the learner thread and the server."""
+        """Stop the push loop, the learner (thread and process) and the server."""
         self._stop.set()
         self._thread.join(timeout=5)
         self.session.close()

@@ -1,16 +1,26 @@
-"""The learner behind the app: one network, a background thread, a lock, and commands.
+"""The learner behind the app: one network, a learner process, a lock, and commands.
 
 Every public method of `Session` is a command or a query that takes the lock briefly, so GUI
 callbacks (from viser's thread pool, from any number of browser tabs, in any order) can call them
-directly and never see a half-updated learner. The learner thread trains in small batches while
-running, evaluates the positioning error every `eval_every` steps, and carries out the plan of the
-"Reproduce the book" run. `snapshot()` copies what the scene needs, for the push loop to draw
-outside the lock.
+directly and never see a half-updated learner. `snapshot()` copies what the scene needs, for the
+push loop to draw outside the lock.
+
+While running, the training happens in a process of its own (`app/trainer.py`), so that drawing,
+GUI callbacks and the WebSocket traffic never take the interpreter from it. `self.learner` is then
+a mirror that the session's thread keeps up to date from the states the process publishes
+(about 20 per second, and at every step the live plot evaluates); queries read the mirror. A
+command that changes the learner first stops the process's run and takes its state back
+(`_exclusive`), changes the learner here, and the run goes on from there: the learner is only
+ever changed in one place at a time. Evaluations for the plot and the plan of the "Reproduce the
+book" run (extend at 7000, stop at 10 000, at exactly those steps) are carried out here, on the
+mirror. Without a learner process (`process=False`, or if it cannot start) the session's thread
+trains in this process instead, in small batches under the lock.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import math
 import os
@@ -22,7 +32,7 @@ import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 from vmc.paths import smoothness, trace_diagonal
-from vmc.persistence import load_learner, save_learner
+from vmc.persistence import live_state, load_learner, map_bytes, save_learner, set_live_state
 
 from .history import ErrorHistory
 
@@ -165,15 +175,23 @@ class Snapshot:
 
 
 class Session:
-    """One learner (robot, seed), trained in a background thread; thread-safe commands."""
+    """One learner (robot, seed), trained in a process of its own while running; thread-safe commands."""
 
     def __init__(self, robot: str = "arm3", seed: int = 0, *, robots: dict[str, Config] | None = None,
-                 eval_every: int = 100, eval_targets: int = 200, batch_seconds: float = 0.01):
-        """`robots` adds choices to the bundled arms: name -> Config (arm, scene, lattice, schedules)."""
+                 eval_every: int = 100, eval_targets: int = 200, batch_seconds: float = 0.01,
+                 process: bool = True):
+        """`robots` adds choices to the bundled arms: name -> Config (arm, scene, lattice, schedules);
+        `process=False` trains in this process (a thread) instead of a learner process."""
         if eval_every < 1 or eval_targets < 1:
             raise ValueError(f"eval_every and eval_targets must be >= 1, got {eval_every}, {eval_targets}")
         self.eval_every, self.eval_targets, self.batch_seconds = eval_every, eval_targets, batch_seconds
         self._lock = threading.RLock()
+        self._rx = threading.Lock()  # one reader of the learner process's pipe at a time
+        self._use_process = bool(process)
+        self._trainer = None  # app.trainer.Trainer, started at the first Run
+        self._epoch = 0  # numbers the runs handed to the learner process
+        self._active: int | None = None  # the run under way there, if any
+        self._run_t = 0  # the mirror's step count when it last heard from the process
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._robots: dict[str, Config] = {name: Config(arm=name) for name in ROBOTS}
@@ -192,7 +210,7 @@ class Session:
         self._reach_target: np.ndarray | None = None
         self._trace = None  # (PathTrace, start time) while "Trace the diagonal" plays
         self._install(self._build(robot, seed), robot, seed)
-        self._thread = threading.Thread(target=self._loop, name="vmc-learner", daemon=True)
+        self._thread = threading.Thread(target=self._loop, name="vmc-session", daemon=True)
         self._thread.start()
 
     # --- building and replacing the learner -----------------------------------------------
@@ -226,7 +244,7 @@ class Session:
         seed = self.seed if seed is None else seed
         seed = check_seed(seed)
         learner = self._build(robot, seed)  # slow part, outside the lock
-        with self._lock:
+        with self._exclusive():
             self._install(learner, robot, int(seed))
             self._message = f"new network: {robot}, seed {int(seed)}"
 
@@ -234,7 +252,7 @@ class Session:
 
     def step(self, n: int = 1) -> None:
         """Take n learning steps now (the Step button)."""
-        with self._lock:
+        with self._exclusive():
             self._learn(int(n))
 
     def run(self) -> None:
@@ -244,7 +262,7 @@ class Session:
         self._wake.set()
 
     def pause(self) -> None:
-        with self._lock:
+        with self._exclusive():
             self._running = False  # a book run resumes where it was on the next Run
 
     @property
@@ -255,17 +273,16 @@ class Session:
         """Learning steps per second while running; None (or inf) = as fast as it goes."""
         if steps_per_second is not None and not steps_per_second > 0:
             raise ValueError(f"speed must be > 0 steps/s, got {steps_per_second}")
-        with self._lock:
+        with self._exclusive():
             self._speed = None if steps_per_second in (None, float("inf")) else float(steps_per_second)
-        self._wake.set()
 
     def extend(self) -> None:
-        with self._lock:
+        with self._exclusive():
             self.learner.extend_last_segment()
             self._arm_changed("extend")
 
     def restore(self) -> None:
-        with self._lock:
+        with self._exclusive():
             self.learner.restore_segment()
             self._arm_changed("restore")
 
@@ -292,7 +309,7 @@ class Session:
             raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
         if index not in (0, 1):
             raise ValueError(f"camera must be 1 or 2, got {index + 1}")
-        with self._lock:
+        with self._exclusive():
             world = self.learner.world
             limit = world.workspace.length
             if np.linalg.norm([dx, dy, dz]) > limit:
@@ -309,7 +326,7 @@ class Session:
                                  f"{pitch_deg:g}° pitch: the learner is not told")
 
     def restore_cameras(self) -> None:
-        with self._lock:
+        with self._exclusive():
             world = self.learner.world
             if not world.cameras_moved:
                 self._message = "the cameras are where they were"
@@ -319,7 +336,7 @@ class Session:
 
     def save_map(self, path: str | os.PathLike) -> Path:
         """Save the current network to `path` (a checked path inside the maps folder; see Panel)."""
-        with self._lock:
+        with self._exclusive():  # the state of this very step, not the mirror's last
             written = save_learner(self.learner, path)
             self._message = f"saved map {written.name} (step {self.learner.t})"
         return written
@@ -328,7 +345,7 @@ class Session:
         """Replace the network by the one saved at `path`; MapFileError (one line) changes nothing."""
         learner = load_learner(path)  # slow part (about 0.3 s), outside the lock
         seed = int(learner.config.seeds[0])
-        with self._lock:
+        with self._exclusive():
             robot = self._robot_for(learner.config)
             self._schedules = learner.config.schedules
             self._install(learner, robot, seed)
@@ -356,7 +373,7 @@ class Session:
 
         Raises ConfigError (one line) for an impossible combination; nothing changes then.
         """
-        with self._lock:
+        with self._exclusive():
             current = self._schedules
             flat = {f"{f}_{end}": getattr(getattr(current, f), end)
                     for f in SCHEDULE_FIELDS for end in ("initial", "final")}
@@ -372,21 +389,20 @@ class Session:
     def reproduce_book(self) -> None:
         """Fig. 11.7 live: a fresh network with the book's schedules, extend at 7000, stop at 10 000."""
         learner = self._build(self.robot, self.seed, Schedules())
-        with self._lock:
+        with self._exclusive():
             self._schedules = learner.config.schedules
             self._install(learner, self.robot, self.seed)
             self._plan = {BOOK_EXTEND_AT: "extend", BOOK_END: "pause"}
             self._speed = None
             self._running = True
             self._message = "reproducing the book: train, extend the last segment at 7000, stop at 10 000"
-        self._wake.set()
 
     def set_reach_target(self, xyz, learn: bool = False) -> Reach | None:
         """Reach for `xyz` with the learned map; with `learn`, also take one learning step there.
 
         None clears the target (the arm shows the learning movements again).
         """
-        with self._lock:
+        with (self._exclusive() if learn else self._lock):
             if xyz is None:
                 self._reach_target = None
                 return None
@@ -411,9 +427,110 @@ class Session:
             return self._message
 
     def close(self) -> None:
+        with self._lock:
+            self._halt()
+            self._running = False
         self._stop.set()
         self._wake.set()
         self._thread.join(timeout=5)
+        trainer, self._trainer = self._trainer, None
+        if trainer is not None:
+            trainer.close()
+
+    @property
+    def trainer_pid(self) -> int | None:
+        """The learner process's id while there is one (for benchmarks and tests)."""
+        return None if self._trainer is None or not self._use_process else self._trainer.pid
+
+    # --- the learner process ----------------------------------------------------------------
+
+    @contextlib.contextmanager
+    def _exclusive(self):
+        """The lock, with the learner process's run (if any) stopped and its state taken back: for
+        commands that change the learner. The session's thread starts a new run afterwards."""
+        with self._lock:
+            self._halt()
+            try:
+                yield
+            finally:
+                self._wake.set()
+
+    def _halt(self) -> None:
+        """Stop the run under way in the learner process and apply its last state (lock held)."""
+        if self._active is None or self._trainer is None:
+            return
+        with self._rx:
+            self._trainer.send("pause", self._active)
+            deadline = time.monotonic() + 30.0
+            while self._active is not None:
+                msg = self._trainer.receive(min(1.0, max(0.0, deadline - time.monotonic())))
+                if msg is not None:
+                    self._on_message(msg)
+                elif not self._trainer.alive() or time.monotonic() > deadline:
+                    self._fallback("the learner process stopped answering")
+
+    def _start_trainer(self) -> None:
+        """Start the learner process (outside the lock: it takes about a second)."""
+        from .trainer import Trainer
+
+        try:
+            trainer = Trainer()
+        except Exception as exc:  # no processes here: train in this one
+            with self._lock:
+                self._fallback(f"no learner process: {type(exc).__name__}: {exc}".splitlines()[0])
+            return
+        with self._lock:
+            if self._trainer is None and self._use_process and not self._stop.is_set():
+                self._trainer, trainer = trainer, None
+        if trainer is not None:
+            trainer.close()
+
+    def _start_run(self) -> None:
+        """Hand the learner to the learner process and let it train (lock held)."""
+        try:
+            if self._trainer.generation != self._generation:
+                self._trainer.send("load", self._generation, map_bytes(self.learner, allow_diverged=True))
+                self._trainer.generation = self._generation
+            self._epoch += 1
+            plan = {"speed": self._speed, "batch_seconds": self.batch_seconds, "stops": sorted(self._plan),
+                    "eval_every": self.eval_every, "every_eval": bool(self._plan) or self._speed is not None,
+                    "eval_seconds": EVAL_PERIOD}
+            self._trainer.send("run", self._epoch, live_state(self.learner), plan)
+        except Exception as exc:  # no process here (or a state it cannot take): train in this one
+            self._fallback(f"{type(exc).__name__}: {exc}".splitlines()[0])
+            return
+        self._active, self._run_t = self._epoch, self.learner.t
+
+    def _on_message(self, msg) -> None:
+        """Apply one message of the learner process (lock held)."""
+        kind = msg[0]
+        if kind == "failed":
+            self._fallback(f"it could not take the network: {msg[2]}")
+            return
+        if kind != "state" or msg[1] != self._active:
+            return  # "loaded", or a state of a run that has ended since
+        _, _, state, _, why = msg
+        if state is not None:
+            set_live_state(self.learner, state)
+        if why != "tick":
+            self._active = None
+        steps, self._run_t = self.learner.t - self._run_t, self.learner.t
+        if steps > 0:
+            self._after_steps(steps)
+        if why.startswith("error: "):
+            self._running = False
+            self._plan.clear()
+            self._message = f"learning stopped: {why[len('error: '):]}"
+        elif self.learner.t in self._plan:
+            self._carry_out(self._plan.pop(self.learner.t))
+
+    def _fallback(self, reason: str) -> None:
+        """No learner process from now on: the session's thread trains here (lock held)."""
+        self._use_process, self._active = False, None
+        trainer, self._trainer = self._trainer, None
+        self._message = f"training in the app's own process ({reason})"
+        if trainer is not None:
+            threading.Thread(target=trainer.close, daemon=True).start()
 
     # --- queries ----------------------------------------------------------------------------
 
@@ -474,6 +591,9 @@ class Session:
                 self._wake.wait(0.1)
                 self._wake.clear()
                 continue
+            if self._use_process:
+                self._follow()
+                continue
             speed = self._speed
             if speed is None:
                 n = max(1, int(self.batch_seconds / self._step_seconds))
@@ -488,6 +608,27 @@ class Session:
                 self._wake.clear()
             else:
                 time.sleep(0)  # let the push loop and GUI callbacks have the interpreter
+
+    def _follow(self) -> None:
+        """Keep a run going in the learner process and the mirror up to date with it."""
+        if self._trainer is None:
+            self._start_trainer()
+        with self._lock:
+            if self._running and self._active is None and self._use_process and self._trainer is not None:
+                self._start_run()
+            trainer = self._trainer if self._active is not None else None
+        if trainer is None:
+            return
+        with self._rx:
+            msg = trainer.receive(0.02)
+        if msg is not None:
+            with self._lock:
+                if trainer is self._trainer:
+                    self._on_message(msg)
+        elif not trainer.alive():
+            with self._lock:
+                if trainer is self._trainer:
+                    self._fallback("the learner process ended")
 
     def _learn(self, n: int) -> None:
         """Take n steps, stopping at evaluations and plan events (lock held)."""

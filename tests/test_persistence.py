@@ -5,14 +5,17 @@ from __future__ import annotations
 import io
 import json
 import os
+import pickle
 import zipfile
 
 import numpy as np
 import pytest
 
-from vmc import Config, Learner, positioning_error, robot_path
-from vmc.persistence import (FORMAT_VERSION, MapFileError, list_maps, load_learner, safe_map_path,
-                             save_learner)
+from vmc import Config, Learner, Schedules, positioning_error, robot_path
+from vmc.persistence import (FORMAT_VERSION, MapFileError, list_maps, live_state, load_learner, map_bytes,
+                             safe_map_path, save_learner, set_live_state)
+from vmc.relearn import RelearnConfig
+from vmc.sensors import SensorModel
 
 SMALL = Config(lattice_shape=(4, 5, 3), seeds=(3,))
 
@@ -311,3 +314,44 @@ def test_helper_state_and_moved_cameras_round_trip(tmp_path):
             for sub, array in vars(value).items():
                 if isinstance(array, np.ndarray):
                     assert np.array_equal(array, getattr(getattr(loaded, name), sub), equal_nan=True), f"{name}.{sub}"
+
+
+@pytest.mark.parametrize("config", [
+    Config(arm="arm3", seeds=(0, 1)),
+    Config(arm="arm5", seeds=(2,)),  # the learned null space's helper state travels too
+    Config(arm="arm3", seeds=(3,), relearn=RelearnConfig(), sensors=(SensorModel(512, "centroid", 0.3),) * 2),
+], ids=["arm3-two-networks", "arm5", "relearn-and-noisy-sensors"])
+def test_live_state_carries_a_learner_to_a_copy_and_back(config):
+    """What the app's learner process does: a copy from map bytes, then live states both ways
+    (pickled), with the world changed in between; both continue bit for bit alike."""
+    a = Learner(config)
+    a.step(300)
+    b = load_learner("copy", map_bytes(a))
+    a.extend_last_segment()
+    a.world.shift_camera(1, 0.01, 0.0, 0.0, 1.0, 0.0)
+    a.set_schedules(Schedules.from_values(5000, sigma_out_final=0.3))
+    set_live_state(b, pickle.loads(pickle.dumps(live_state(a))))
+    a.step(150)
+    b.step(150)
+    for name in ("w", "theta", "A"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert b.extended and b.world.cameras_moved and b.config.schedules.eps.t_max == 5000
+    assert b.last.winner.tolist() == a.last.winner.tolist()
+    # ... and back, with the world restored: the copy's cameras are the original pair itself again.
+    a.restore_segment()
+    a.world.restore_cameras()
+    set_live_state(b, pickle.loads(pickle.dumps(live_state(a))))
+    assert not b.extended and not b.world.cameras_moved and b.world.cameras is b.world.base_cameras
+    a.step(50)
+    b.step(50)
+    np.testing.assert_array_equal(a.A, b.A)
+
+
+def test_a_map_in_memory_with_nan_loads_only_when_allowed():
+    learner = Learner(Config(arm="arm3", seeds=(0,)))
+    learner.A[0, 0] = np.nan  # not yet found diverged: a copy for the learner process to find out
+    data = map_bytes(learner)
+    with pytest.raises(MapFileError, match=r"^in memory is corrupted \(A holds NaN or inf\)$"):
+        load_learner("in memory", data)
+    copy = load_learner("in memory", data, allow_nonfinite=True)
+    assert np.isnan(copy.A[0, 0]).all()

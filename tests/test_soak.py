@@ -31,9 +31,12 @@ SOAK_SECONDS = float(os.environ.get("VMC_SOAK_SECONDS", "90"))
 MEMORY_BOUND_MB = 40.0
 
 
-def rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def rss_mb(pid="self") -> float:
+    try:
+        with open(f"/proc/{pid}/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except OSError:  # no such process (yet)
+        return 0.0
 
 
 class Client:
@@ -86,6 +89,7 @@ def converged_error(session, targets) -> float:
 
 def test_soak_app_at_full_speed_with_a_client(tmp_path):
     from app import App
+    from app.session import SCHEDULE_FIELDS
     from vmc import Schedules
 
     if not hasattr(os, "sysconf") or not os.path.exists("/proc/self/statm"):
@@ -126,7 +130,8 @@ def test_soak_app_at_full_speed_with_a_client(tmp_path):
             snap = session.snapshot()
             assert snap.running, f"learning stopped: {snap.message}"
             time.sleep(0.5)
-            rss.append(rss_mb())
+            pid = session.trainer_pid  # the app's process and its learner process together
+            rss.append(rss_mb() + (rss_mb(pid) if pid else 0.0))
             received.append(client.messages)
         assert cycle >= 20
 
@@ -146,9 +151,10 @@ def test_soak_app_at_full_speed_with_a_client(tmp_path):
         # 4. Restored arm, book schedules: the error returns to its converged value.
         session.set_reach_target(None)
         session.restore()
-        with session._lock:
-            session._schedules = Schedules()
-            session.learner.set_schedules(Schedules())
+        book = Schedules()
+        session.set_schedules(t_max=book.eps.t_max, **{f"{name}_{end}": getattr(getattr(book, name), end)
+                                                       for name in SCHEDULE_FIELDS for end in ("initial", "final")})
+        assert session.learner.config.schedules == book
         session.set_speed(None)
         t0 = session.learner.t
         session.run()

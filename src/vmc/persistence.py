@@ -127,6 +127,68 @@ def learner_state(learner: Learner) -> tuple[dict[str, np.ndarray], dict]:
     return arrays, values
 
 
+def live_state(learner: Learner) -> dict:
+    """Everything a running learner changes, as picklable values: to carry it to a copy of the same
+    learner in another process and back (`set_live_state`; the app's learner process).
+
+    The state of `learner_state`, the step count, the generators' states, the last movement, and
+    what a person may change while it runs: the schedules, the arm's extension and the cameras.
+    The configuration's other fields and the arm itself are the copy's business (`map_bytes`).
+    """
+    world = learner.world
+    arrays, values = learner_state(learner)
+    sensors = getattr(world, "sensors", None)
+    return {
+        "arrays": {name: np.array(value, copy=True) for name, value in arrays.items()},
+        "values": values,
+        "t": int(learner.t),
+        "train_rngs": [g.bit_generator.state for g in learner.train_rngs],
+        "eval_rngs": [g.bit_generator.state for g in learner.eval_rngs],
+        "sensor_rng": None if sensors is None else sensors.rng.bit_generator.state,
+        "last": learner.last,
+        "schedules": learner.config.schedules,
+        "extension": float(world.arm.extension - world.base_arm.extension) if world.extended else None,
+        "cameras": world.cameras,
+    }
+
+
+def set_live_state(learner: Learner, state: dict) -> None:
+    """Make `learner` (a copy of the one `state` came from) continue exactly where that one was.
+
+    Arrays are copied into the learner's own (helpers that hold them keep seeing the same
+    objects); a changed extension lengthens or restores the arm, changed cameras replace the
+    world's (the original pair itself when they are equal to it, so `cameras_moved` stays right).
+    """
+    for name, value in state["arrays"].items():
+        owner, _, attr = name.rpartition(".")
+        target = getattr(learner, owner) if owner else learner
+        current = getattr(target, attr, None)
+        if isinstance(current, np.ndarray) and current.shape == value.shape and current.dtype == value.dtype:
+            np.copyto(current, value)
+        else:
+            setattr(target, attr, np.array(value, copy=True))
+    for name, value in state["values"].items():
+        owner, _, attr = name.rpartition(".")
+        setattr(getattr(learner, owner) if owner else learner, attr, decode(value))
+    learner.t = int(state["t"])
+    for generators, states in ((learner.train_rngs, state["train_rngs"]), (learner.eval_rngs, state["eval_rngs"])):
+        for g, s in zip(generators, states, strict=True):
+            g.bit_generator.state = s
+    world = learner.world
+    if state["sensor_rng"] is not None and getattr(world, "sensors", None) is not None:
+        world.sensors.rng.bit_generator.state = state["sensor_rng"]
+    learner.last = state["last"]
+    if state["schedules"] != learner.config.schedules:
+        learner.set_schedules(state["schedules"])
+    extension = state["extension"]
+    now = float(world.arm.extension - world.base_arm.extension) if world.extended else None
+    if extension != now:
+        learner.restore_segment() if extension is None else learner.extend_last_segment(extension)
+    cameras = state["cameras"]
+    if cameras != world.cameras:
+        world.set_cameras(world.base_cameras if cameras == world.base_cameras else cameras)
+
+
 def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
     """The map file's content for `learner` (what `save_learner` writes)."""
     if learner.diverged.any() and not allow_diverged:
@@ -269,15 +331,21 @@ def _text(data) -> str:
 # --- loading -----------------------------------------------------------------------------------
 
 
-def read_map(path: str | os.PathLike) -> tuple[dict, str, dict[str, np.ndarray]]:
-    """Read and check a map file: (header, URDF text, arrays). Raises MapFileError."""
+def read_map(path: str | os.PathLike, data: bytes | None = None) -> tuple[dict, str, dict[str, np.ndarray]]:
+    """Read and check a map file: (header, URDF text, arrays). Raises MapFileError.
+
+    With `data` (what `map_bytes` returns), that is read instead of the file; `path` names it.
+    """
     path = Path(path)
-    if not path.is_file():
+    if data is not None:
+        raw = bytes(data)
+    elif not path.is_file():
         raise MapFileError(f"map file not found: {path}")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
+    else:
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
     if not raw:
         raise MapFileError(f"{path} is empty (not a vmc map)")
     if not raw.startswith(b"PK"):
@@ -317,14 +385,17 @@ def read_map(path: str | os.PathLike) -> tuple[dict, str, dict[str, np.ndarray]]
     return header, urdf, arrays
 
 
-def load_learner(path: str | os.PathLike) -> Learner:
+def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False) -> Learner:
     """A new Learner, exactly as saved (state, step count, generators, arm extension, cameras).
 
     Raises MapFileError (one line) if the file is missing, truncated, corrupted, foreign, from a
-    newer vmc, or inconsistent; nothing outside the new learner is changed in any case.
+    newer vmc, or inconsistent; nothing outside the new learner is changed in any case. With
+    `data` (from `map_bytes`), the map is read from memory and `path` only names it in messages;
+    `allow_nonfinite` accepts NaN or inf in a network not marked diverged (a copy of a learner
+    that is about to find out, as the app's learner process receives it).
     """
     path = Path(path)
-    header, urdf_text, arrays = read_map(path)
+    header, urdf_text, arrays = read_map(path, data)
     try:
         config = decode(header["config"])
         cameras = decode(header["cameras"]) if header.get("cameras") is not None else config.cameras
@@ -367,7 +438,7 @@ def load_learner(path: str | os.PathLike) -> Learner:
                                f"expected {list(shape)} numbers)")
     healthy = state["diverged_at"] < 0
     for name in ("w", "theta", "A", "metric"):
-        if not np.all(np.isfinite(state[name][healthy])):
+        if not allow_nonfinite and not np.all(np.isfinite(state[name][healthy])):
             raise MapFileError(f"{path} is corrupted ({name} holds NaN or inf)")
 
     if not isinstance(cameras, StereoPair):

@@ -1,0 +1,204 @@
+"""The learner's own process: training at full speed, away from the interpreter that draws.
+
+In one process the learner thread and the push loop, the GUI callbacks and viser's event loop
+share one interpreter lock, so every millisecond spent drawing is a millisecond not learning. Here
+the training runs in a child process with its own interpreter, on its own core where there is one.
+
+The session (`app/session.py`) keeps the authoritative copy of the learner whenever training is
+not running, and a mirror of it while it runs; this process only ever trains. It is started as
+`python app/trainer.py FD` and talks over one socket (a `multiprocessing.connection.Connection`,
+every message a pickled tuple; both ends are this app, nothing else can connect):
+
+    session -> trainer
+      ("load", generation, map bytes)      a new network (Reset, Load, robot, seed): rebuild it
+      ("run", epoch, state, plan)          continue from `state` (vmc.persistence.live_state)
+      ("pause", epoch)                     stop and answer with the state
+      ("quit",)
+    trainer -> session
+      ("state", epoch, state, steps, why)  published while running: why is "tick", "stop" (the
+                                           plan's next event is due), "paused" or
+                                           "error: <one line>" (training stopped itself)
+      ("ready",)                           once, when its imports are done
+      ("loaded", generation) / ("failed", generation, message)
+
+`plan` holds the speed (steps/s or None), the batch length in seconds, the steps at which to
+stop (the "Reproduce the book" events), the evaluation period in steps, whether every evaluation
+step is wanted (the book run), and how often to publish. A state is published at an evaluation
+step when the session will evaluate it (every `eval_every` steps in the book run, every 1000, or
+when `eval_seconds` have passed), and otherwise at least every `publish_seconds` for the display.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import traceback
+from multiprocessing.connection import Connection
+
+PUBLISH_SECONDS = 0.05  # the display's state at least this often (the push loop draws at ~10 Hz)
+
+
+def serve(conn) -> None:
+    """The child process's main loop: load networks, train them on request, publish their state."""
+    try:
+        _serve(conn)
+    except (EOFError, OSError, KeyboardInterrupt):  # the app has gone: so does this process
+        pass
+
+
+def _serve(conn) -> None:
+    from vmc.persistence import live_state, load_learner, set_live_state
+
+    conn.send(("ready",))
+    learner, generation = None, None
+    pending = None  # a message that arrived while training and ends the run
+    timing = {"step_seconds": 1e-3}  # measured cost of one step, sizes the batches
+    while True:
+        msg = pending if pending is not None else conn.recv()
+        pending = None
+        kind = msg[0]
+        if kind == "quit":
+            return
+        if kind == "load":
+            _, gen, data = msg
+            try:
+                learner, generation = load_learner(f"network {gen}", data, allow_nonfinite=True), gen
+                conn.send(("loaded", gen))
+            except Exception as exc:  # say what went wrong; the session falls back to training itself
+                learner, generation = None, None
+                conn.send(("failed", gen, f"{type(exc).__name__}: {exc}".splitlines()[0]))
+            continue
+        if kind == "pause":  # not running: answer at once
+            conn.send(("state", msg[1], None if learner is None else live_state(learner), 0, "paused"))
+            continue
+        if kind != "run":
+            continue
+        _, epoch, state, plan = msg
+        if learner is None:
+            conn.send(("state", epoch, None, 0, "error: the learner process has no network (its load failed)"))
+            continue
+        set_live_state(learner, state)
+        pending = _train(conn, learner, epoch, plan, live_state, timing)
+
+
+def _train(conn, learner, epoch: int, plan: dict, live_state, timing: dict):
+    """Train until paused, a plan event, or an error; return the message that ended it (or None)."""
+    speed, batch_seconds = plan["speed"], plan["batch_seconds"]
+    stops = sorted(t for t in plan["stops"] if t > learner.t)
+    eval_every, every_eval = plan["eval_every"], plan["every_eval"]
+    eval_seconds, publish_seconds = plan["eval_seconds"], plan.get("publish_seconds", PUBLISH_SECONDS)
+    published_t = learner.t
+    last_publish = last_eval = time.perf_counter()
+
+    def publish(why: str) -> None:
+        nonlocal published_t, last_publish
+        conn.send(("state", epoch, live_state(learner), learner.t - published_t, why))
+        published_t, last_publish = learner.t, time.perf_counter()
+
+    while True:
+        if speed is None:
+            batch = max(1, int(batch_seconds / timing["step_seconds"]))
+        else:
+            batch = max(1, int(round(speed * 0.05)))
+        n, started = batch, time.perf_counter()
+        while n > 0:  # a batch, cut at evaluation steps and plan events
+            to_eval = eval_every - learner.t % eval_every
+            k = min(n, to_eval, (stops[0] - learner.t) if stops else n)
+            t0 = time.perf_counter()
+            try:
+                learner.step(k)
+                learner.check()
+            except (ArithmeticError, RuntimeError) as exc:  # vmc.DivergenceError is a RuntimeError
+                publish(f"error: {exc}".splitlines()[0])
+                return None
+            except Exception as exc:  # a bug: report it in one line rather than hang the session
+                publish(f"error: {type(exc).__name__}: {exc}".splitlines()[0])
+                traceback.print_exc()
+                return None
+            timing["step_seconds"] += 0.2 * ((time.perf_counter() - t0) / k - timing["step_seconds"])
+            n -= k
+            now = time.perf_counter()
+            if stops and learner.t >= stops[0]:
+                publish("stop")
+                return None
+            if learner.t % eval_every == 0 and (every_eval or learner.t % 1000 == 0 or now - last_eval >= eval_seconds):
+                last_eval = now
+                publish("tick")
+        if time.perf_counter() - last_publish >= publish_seconds:
+            publish("tick")
+        # Between batches: a pause (or any other message) ends the run; pace a limited speed.
+        wait = 0.0 if speed is None else max(0.0, batch / speed - (time.perf_counter() - started))
+        if conn.poll(wait):
+            msg = conn.recv()
+            if msg[0] == "pause":
+                publish("paused")
+                return None
+            publish("paused")  # anything else while running: stop, say where, then handle it
+            return msg
+
+
+class Trainer:
+    """The session's handle on the learner process (started on first use, one per session)."""
+
+    def __init__(self, timeout: float = 60.0):
+        """Start the process and wait until it is ready (about a second: it imports NumPy and vmc);
+        RuntimeError if it does not come up within `timeout` seconds.
+
+        The process runs this file with a fresh interpreter (never a fork of this one, whose
+        threads would be copied mid-step, and never a re-run of the caller's main script, as
+        multiprocessing's "spawn" does), talking over a socket pair.
+        """
+        ours, theirs = socket.socketpair()
+        try:
+            self.process = subprocess.Popen([sys.executable, os.path.abspath(__file__), str(theirs.fileno())],
+                                            pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+        finally:
+            theirs.close()
+        self.conn = Connection(ours.detach())
+        self.generation = None  # the network the process holds
+        if self.receive(timeout) != ("ready",):
+            self.close()
+            raise RuntimeError(f"the learner process did not start within {timeout:g} s")
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def send(self, *msg) -> None:
+        self.conn.send(msg)
+
+    def receive(self, timeout: float):
+        """The next message, or None after `timeout` seconds; None too if the process is gone."""
+        try:
+            if self.conn.poll(timeout):
+                return self.conn.recv()
+        except (EOFError, OSError):
+            return None
+        return None
+
+    def close(self) -> None:
+        try:
+            self.conn.send(("quit",))
+        except (OSError, ValueError):
+            pass
+        try:
+            self.process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait(timeout=5)
+        self.conn.close()
+
+
+if __name__ == "__main__":  # the learner process: python app/trainer.py FD
+    del sys.path[0]  # this file's folder: the app's modules are not wanted here
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the app, which then says "quit"
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: BLAS threads only cost here
+    serve(Connection(int(sys.argv[1])))

@@ -1,0 +1,153 @@
+"""The app's learner process: training happens there, bit for bit as in one process.
+
+Each test compares what the session trained, with commands given while the learner process was
+running, against a plain `vmc.Learner` given the same steps and commands at the same step counts.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
+    sys.path.insert(0, str(ROOT))
+
+from app.session import Session
+from vmc import Config, Learner, Schedules
+from helpers import wait_until
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process `pid` (from /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def same_state(a: Learner, b: Learner) -> bool:
+    return a.t == b.t and all(np.array_equal(getattr(a, n), getattr(b, n)) for n in ("w", "theta", "A"))
+
+
+@pytest.fixture
+def session():
+    s = Session("arm3", 0, eval_targets=50)
+    yield s
+    s.close()
+
+
+def test_training_runs_in_another_process_bit_for_bit(session):
+    session.run()
+    assert wait_until(lambda: session.learner.t > 1500, 30)
+    pid = session.trainer_pid
+    assert pid is not None and pid != os.getpid()
+    cpu = cpu_seconds(pid)
+    time.sleep(0.5)
+    assert cpu_seconds(pid) > cpu + 0.2  # the learning takes that process's CPU, not this one's
+    session.pause()
+    t = session.learner.t
+    time.sleep(0.2)
+    assert session.learner.t == t and not session.running
+    reference = Learner(Config(arm="arm3", seeds=(0,)))
+    reference.step(t)
+    assert same_state(session.learner, reference)
+    assert len(session.history.arrays()[0]) >= 3  # the plot was fed while it ran
+
+
+def test_commands_while_running_land_at_one_step_exactly(session):
+    """Extend, new schedules, a Step and a camera nudge given while the process trains: each lands
+    between two steps, and the result is what a plain learner given them there computes."""
+    session.run()
+    events = []
+    for command in ("extend", "schedules", "step", "nudge", "restore"):
+        t = session.learner.t
+        assert wait_until(lambda: session.learner.t > t + 300, 30)
+        if command == "extend":
+            session.extend()
+        elif command == "schedules":
+            schedules = session.set_schedules(sigma_out_final=0.3, eps_out_initial=0.8)
+        elif command == "step":
+            session.step(7)
+        elif command == "nudge":
+            session.shift_camera(1, 0.01, 0.0, 0.0, 1.0, 0.0)
+        else:
+            session.restore()
+        events.append((command, session.learner.t))
+        assert session.running
+    session.pause()
+    end = session.learner.t
+
+    reference = Learner(Config(arm="arm3", seeds=(0,)))
+    for command, t in events:
+        if command == "step":
+            reference.step(t - 7 - reference.t)  # the Step button's 7 steps are steps like the others
+        reference.step(t - reference.t)
+        if command == "extend":
+            reference.extend_last_segment()
+        elif command == "schedules":
+            reference.set_schedules(schedules)
+        elif command == "nudge":
+            reference.world.shift_camera(1, 0.01, 0.0, 0.0, 1.0, 0.0)
+        elif command == "restore":
+            reference.restore_segment()
+    reference.step(end - reference.t)
+    assert same_state(session.learner, reference)
+    assert session.learner.world.cameras == reference.world.cameras and session.learner.world.cameras_moved
+    assert not session.learner.extended
+
+
+def test_the_book_run_in_the_process_equals_the_one_in_this_process():
+    results = []
+    for process in (True, False):
+        s = Session("arm3", 0, eval_targets=50, process=process)
+        try:
+            s.reproduce_book()
+            assert wait_until(lambda: not s.running, 120)
+            snap = s.snapshot()
+            results.append((snap, s.learner.w.copy(), s.learner.A.copy()))
+        finally:
+            s.close()
+    (a, wa, Aa), (b, wb, Ab) = results
+    assert a.t == b.t == 10_000 and a.extended and b.extended
+    assert a.marks == b.marks == ((7000, "extend"),)
+    np.testing.assert_array_equal(wa, wb)
+    np.testing.assert_array_equal(Aa, Ab)
+    for steps in (a.history[0], b.history[0]):
+        assert {6000, 7000, 10_000} <= set(steps.tolist())
+    assert a.message == b.message and "book run done" in a.message
+
+
+def test_a_learner_process_that_dies_is_replaced_by_training_here(session):
+    session.run()
+    assert wait_until(lambda: session.learner.t > 500, 30)
+    os.kill(session.trainer_pid, 9)
+    assert wait_until(lambda: "training in the app's own process" in session.snapshot().message, 10)
+    t = session.learner.t
+    assert wait_until(lambda: session.learner.t > t + 500, 30)  # it goes on learning, from where it was
+    assert session.running and session.trainer_pid is None
+    session.pause()
+    assert np.all(np.isfinite(session.learner.w))
+
+
+def test_closing_the_session_ends_the_learner_process():
+    s = Session("arm3", 0, eval_targets=50)
+    s.run()
+    assert wait_until(lambda: s.trainer_pid is not None and s.learner.t > 100, 30)
+    process = s._trainer.process
+    s.close()
+    assert process.poll() is not None
+
+
+def test_a_new_network_while_running_is_trained_from_its_start(session):
+    session.run()
+    assert wait_until(lambda: session.learner.t > 500, 30)
+    session.reset(seed=5)
+    assert wait_until(lambda: session.learner.t > 300, 30)
+    session.pause()
+    reference = Learner(Config(arm="arm3", seeds=(5,), schedules=Schedules()))
+    reference.step(session.learner.t)
+    assert same_state(session.learner, reference)
