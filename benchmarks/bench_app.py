@@ -1,23 +1,37 @@
 """What the live visualiser costs the learner, and how often the browser hears from it.
 
 Prints learning steps per second of the headless learner against the learner inside the running
-app with one headless Chromium connected (training at full speed, the push loop drawing both camera
-views and the arm), and the rate of scene updates: pushes made by the app and WebSocket frames the
-browser received. Rounds alternate (headless, app, headless, app, ...) because other work on the
-machine moves the numbers; the medians are compared.
+app with one headless Chromium connected (training at full speed in the app's learner process,
+the push loop drawing both camera views and the arm), the CPU each part used (learner process,
+the app's own process, the browser's processes), and the rate of scene updates: pushes made by
+the app and WebSocket frames the browser received. Rounds alternate (headless, app, headless,
+app, ...) because other work on the machine moves the numbers; the medians are compared.
 
     python benchmarks/bench_app.py [--rounds 3] [--seconds 4] [--robot arm3] [--no-browser]
+                                   [--browser-cpus 1]
+
+A headless Chromium renders the page continuously with software WebGL (SwiftShader), which takes
+most of a core for itself; on a small machine it competes with the learner for the CPU, which a
+browser on the user's own computer does not. `--browser-cpus 1` starts it confined to those CPUs
+(`taskset`), as if it had a machine of its own, so that what is left is what the app costs.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-from vmc import Config, Learner
+# The app's learner process runs with one BLAS thread (small matrices: threads only cost); so does
+# the headless learner here, so that the two compare like with like.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from vmc import Config, Learner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
@@ -27,6 +41,28 @@ CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--disable-dev-shm-usage"]
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process `pid` so far (from /proc; 0 if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def browser_cpu_seconds() -> float:
+    """CPU time of every Chromium process on the machine (the browser, its renderer and GPU process)."""
+    total = 0.0
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if "chromium" in (entry / "cmdline").read_bytes().split(b"\0")[0].decode(errors="replace"):
+                    total += cpu_seconds(int(entry.name))
+            except OSError:
+                continue
+    return total
 
 
 class FrameCounter:
@@ -78,20 +114,23 @@ def app_rate(robot: str, seconds: float, browser) -> dict:
             page.evaluate(STATUS_OBSERVER)
         app.session.step(200)
         app.session.run()
-        time.sleep(1.0)  # let batch sizes and the page settle
-        learner_clock = time.pthread_getcpuclockid(app.session._thread.ident)
+        # Let the learner process start, batch sizes and the page settle.
+        assert wait(lambda: app.session.trainer_pid is not None and app.session.learner.t > 1000, 60)
+        time.sleep(1.0)
+        pid = app.session.trainer_pid
         t0, p0, f0 = app.session.learner.t, app.pushes, frames.count
         u0 = page.evaluate("window.__updates") if page else 0
-        c0, l0, start = time.process_time(), time.clock_gettime(learner_clock), time.perf_counter()
+        c0, l0, b0, start = time.process_time(), cpu_seconds(pid), browser_cpu_seconds(), time.perf_counter()
         time.sleep(seconds)
         elapsed = time.perf_counter() - start
-        cpu, learner_cpu = time.process_time() - c0, time.clock_gettime(learner_clock) - l0
+        cpu, learner_cpu, browser_cpu = time.process_time() - c0, cpu_seconds(pid) - l0, browser_cpu_seconds() - b0
         steps = app.session.learner.t - t0
         result = {
             "steps": steps / elapsed,
-            "steps_per_cpu": steps / learner_cpu,
+            "steps_per_cpu": steps / max(learner_cpu, 1e-9),
             "learner_cores": learner_cpu / elapsed,
-            "other_cores": (cpu - learner_cpu) / elapsed,
+            "other_cores": cpu / elapsed,
+            "browser_cores": browser_cpu / elapsed,
             "pushes": (app.pushes - p0) / elapsed,
             "frames": (frames.count - f0) / elapsed,
             "updates": ((page.evaluate("window.__updates") - u0) / elapsed) if page else float("nan"),
@@ -107,6 +146,15 @@ def app_rate(robot: str, seconds: float, browser) -> dict:
         app.close()
 
 
+def wait(condition, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def headless_cpu_rate(robot: str, seconds: float) -> tuple[float, float]:
     """Steps per wall second and per CPU second of the plain learner in this thread."""
     learner = Learner(Config(arm=robot, seeds=(0,)))
@@ -117,13 +165,27 @@ def headless_cpu_rate(robot: str, seconds: float) -> tuple[float, float]:
     return (learner.t - t0) / (time.perf_counter() - start), (learner.t - t0) / (time.thread_time() - c0)
 
 
-def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser: bool = True) -> None:
+def confined_chromium(cpus: str, folder: str) -> str:
+    """A launcher that starts Chromium (every process and thread of it) on `cpus` only."""
+    taskset = shutil.which("taskset")
+    if taskset is None:
+        raise SystemExit("--browser-cpus needs taskset (Debian: apt-get install util-linux)")
+    path = Path(folder) / "chromium"
+    path.write_text(f'#!/bin/sh\nexec {taskset} -c {cpus} {CHROMIUM} "$@"\n')
+    path.chmod(0o755)
+    return str(path)
+
+
+def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser: bool = True,
+         browser_cpus: str | None = None) -> None:
     browser = pw = None
+    folder = tempfile.TemporaryDirectory(prefix="vmc-bench-")
     if use_browser:
         from playwright.sync_api import sync_playwright
 
+        executable = CHROMIUM if browser_cpus is None else confined_chromium(browser_cpus, folder.name)
         pw = sync_playwright().start()
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+        browser = pw.chromium.launch(executable_path=executable, args=FLAGS, headless=True)
     headless, inside = [], []
     try:
         for r in range(rounds):
@@ -131,21 +193,25 @@ def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser
             inside.append(app_rate(robot, seconds, browser))
             x = inside[-1]
             print(f"round {r + 1}: headless {headless[-1][0]:6.0f} steps/s ({headless[-1][1]:.0f} per CPU s) | "
-                  f"app {x['steps']:6.0f} steps/s ({x['steps_per_cpu']:.0f} per learner CPU s; learner thread "
-                  f"{x['learner_cores']:.2f} cores, other threads {x['other_cores']:.2f}) | {x['pushes']:.1f} pushes/s, "
+                  f"app {x['steps']:6.0f} steps/s ({x['steps_per_cpu']:.0f} per learner CPU s; learner process "
+                  f"{x['learner_cores']:.2f} cores, app process {x['other_cores']:.2f}, browser {x['browser_cores']:.2f})"
+                  f" | {x['pushes']:.1f} pushes/s, "
                   f"{x['frames']:.1f} WebSocket frames/s sent, {x['updates']:.1f} status updates/s shown", flush=True)
     finally:
         if browser is not None:
             browser.close()
             pw.stop()
+        folder.cleanup()
     med = lambda xs: statistics.median(xs)  # noqa: E731
     h, h_cpu = med(x[0] for x in headless), med(x[1] for x in headless)
     a, a_cpu = med(x["steps"] for x in inside), med(x["steps_per_cpu"] for x in inside)
     print(f"median wall clock: headless {h:.0f} steps/s, in the app {a:.0f} steps/s ({100 * (1 - a / h):.1f} % slower"
-          f"{', one browser connected on this machine' if use_browser else ''})")
-    print(f"median per CPU second of the learning thread: headless {h_cpu:.0f}, in the app {a_cpu:.0f} "
-          f"({100 * (1 - a_cpu / h_cpu):.1f} % slower); app threads other than the learner used "
-          f"{med(x['other_cores'] for x in inside):.2f} cores")
+          f"{'' if not use_browser else ', one browser connected on this machine' if browser_cpus is None else f', one browser connected, confined to CPU {browser_cpus}'})")
+    print(f"median per CPU second of learning: headless {h_cpu:.0f}, in the app's learner process {a_cpu:.0f} "
+          f"({100 * (1 - a_cpu / h_cpu):.1f} % slower); CPU used: learner process "
+          f"{med(x['learner_cores'] for x in inside):.2f} cores, the app's own process "
+          f"{med(x['other_cores'] for x in inside):.2f}, the browser {med(x['browser_cores'] for x in inside):.2f}"
+          f" (of {os.cpu_count()})")
     if use_browser:
         hb = med(x["headless_with_browser"] for x in inside)
         print(f"median headless learner while the browser page stays open (app idle): {hb:.0f} steps/s "
@@ -160,5 +226,6 @@ if __name__ == "__main__":
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--robot", choices=("arm3", "arm5"), default="arm3")
     parser.add_argument("--no-browser", action="store_true")
+    parser.add_argument("--browser-cpus", metavar="LIST", help="run the browser on these CPUs only (taskset -c LIST)")
     args = parser.parse_args()
-    main(args.rounds, args.seconds, args.robot, not args.no_browser)
+    main(args.rounds, args.seconds, args.robot, not args.no_browser, args.browser_cpus)
