@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
-from vmc.relearn import ReLearner, RelearnConfig, node_spacing
+from vmc.relearn import ReLearner, RelearnConfig, fit_fundamental, node_spacing, sampson_distance
+from vmc.sensors import parse_sensor
+from vmc.world import World
 
 
 def _feed(detector, misses, start=0):
@@ -39,7 +41,8 @@ def test_detector_waits_for_the_warmup():
 
 def test_relearn_options_are_checked():
     for kwargs in ({"factor": 1.0}, {"window": 0}, {"strength": 1.5}, {"radius": -1}, {"warmup": 1.5},
-                   {"a_strength": 2}, {"w_strength": -0.1}, {"follow": 1.5}, {"follow": -1}, {"follow_radius": 0}):
+                   {"a_strength": 2}, {"w_strength": -0.1}, {"follow": 1.5}, {"follow": -1}, {"follow_radius": 0},
+                   {"epipolar": "yes"}, {"epipolar_arm": 0.5}, {"epipolar_camera": 1.5}):
         with pytest.raises(ConfigError) as err:
             RelearnConfig(**kwargs)
         assert "\n" not in str(err.value)
@@ -62,6 +65,42 @@ def test_node_spacing_of_a_regular_grid():
     assert node_spacing(0.01 * g, np.ones(4)) == pytest.approx(0.01)
 
 
+@pytest.mark.parametrize("sensor", [None, "512:centroid:0.3"])
+def test_the_fitted_epipolar_geometry_holds_for_a_fixed_camera_pair_and_breaks_after_a_shift(sensor):
+    config = Config()
+    if sensor is not None:
+        config = config.replace(sensors=(parse_sensor(sensor),) * 2)
+    world = World.from_config(config)
+    rng = np.random.default_rng(0)
+
+    def pairs(n):
+        u = world.look(config.workspace.sample(rng, n))
+        return u[np.isfinite(u).all(-1)]
+
+    ref = pairs(900)
+    F = fit_fundamental(ref[:, :2], ref[:, 2:])
+    scale = np.median(sampson_distance(F, ref[:, :2], ref[:, 2:]))
+    fresh, size = pairs(36), ref.std()
+    fresh_r = np.median(sampson_distance(F, fresh[:, :2], fresh[:, 2:]))
+    world.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
+    moved = pairs(36)
+    moved_r = np.median(sampson_distance(F, moved[:, :2], moved[:, 2:]))
+    if sensor is None:
+        assert scale < 1e-12 * size and fresh_r < 1e-12 * size  # exact up to rounding
+    else:
+        assert fresh_r < 1.5 * scale  # the noise alone (0.3 px)
+    assert moved_r > 0.02 * size and moved_r > 10 * scale  # measured ~7e-4 = 0.05 of the image's spread
+
+
+def test_too_few_image_pairs_leave_the_decision_to_the_regression():
+    assert fit_fundamental(np.zeros((5, 2)), np.zeros((5, 2))) is None
+    assert fit_fundamental(np.zeros((20, 2)), np.ones((20, 2))) is None  # all in one point
+    d = ReLearner(RelearnConfig(), K=2)
+    d._fit_epipolar(0)  # nothing recorded yet
+    d._decide(0)
+    assert np.isnan(d.epi_scale[0]) and d.verdict[0] == 0
+
+
 @pytest.fixture(scope="module")
 def trained_pair():
     """Two learners trained identically for 5000 steps, one with fast re-learning switched on."""
@@ -82,6 +121,7 @@ def test_a_real_change_fires_the_alarm_and_the_response_recovers_faster(trained_
     fast.step(30)
     assert sorted(k for k, _ in fast.relearn.alarms) == [0, 1]
     assert all(5000 < t <= 5030 for _, t in fast.relearn.alarms)  # noticed within 30 steps
+    assert np.all(fast.relearn.verdict == -1) and np.all(fast.relearn.kappa == 0)  # the arm changed
     book.step(300)
     fast.step(270)
     e_book, e_fast = positioning_error(book, 500)[:, 1], positioning_error(fast, 500)[:, 1]
@@ -115,14 +155,14 @@ def test_fast_relearning_after_the_extension_8_seeds():
         learner.step(2700)
         result[name] = (pre, at300, np.median(positioning_error(learner, 1000)[:, 1]))
     pre, at300, final = result["relearn"]
-    assert at300 < 1.7 * pre  # measured 1.52x with these seeds (docs/beyond-the-book.md)
+    assert at300 < 1.7 * pre  # measured 1.61x with these seeds and targets (1.494x in docs/beyond-the-book.md)
     assert at300 < 0.35 * result["book"][1]
     assert final <= 1.05 * result["book"][2]  # no loss of final accuracy
 
 
 @pytest.mark.slow
 def test_fast_relearning_after_a_camera_shift_8_seeds():
-    """Camera 2 moved and turned at 7000: the input map follows the image (κ near 1 in most seeds)."""
+    """Camera 2 moved and turned at 7000: the input map follows the image (κ = 1 by the epipolar test)."""
     learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
     learner.step(7000)
     pre = np.median(positioning_error(learner, 1000)[:, 1])
@@ -130,5 +170,31 @@ def test_fast_relearning_after_a_camera_shift_8_seeds():
     learner.step(300)
     at300 = np.median(positioning_error(learner, 1000)[:, 1])
     assert sorted(k for k, _ in learner.relearn.alarms) == list(range(8))
-    assert np.median(learner.relearn.kappa) > 0.5
-    assert at300 < 1.6 * pre  # measured 1.39x with these seeds (docs/beyond-the-book.md)
+    assert np.all(learner.relearn.kappa == 1)
+    assert at300 < 1.6 * pre  # measured 1.43x with these seeds and targets (1.415x in docs/beyond-the-book.md)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor", [None, "512:centroid:0.3"])
+def test_the_epipolar_test_tells_a_camera_shift_from_an_arm_change_8_seeds(sensor):
+    """Real runs: 30 steps after the change, every seed has its alarm and the right verdict."""
+    c = RelearnConfig()
+    for change in ("extend", "shift"):
+        config = Config(seeds=tuple(range(8)), relearn=c)
+        if sensor is not None:
+            config = config.replace(sensors=(parse_sensor(sensor),) * 2)
+        learner = Learner(config)
+        learner.step(7000)
+        if change == "extend":
+            learner.extend_last_segment()
+        else:
+            learner.world.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
+        learner.step(30)
+        r = learner.relearn
+        assert sorted(k for k, _ in r.alarms) == list(range(8))
+        if change == "extend":  # measured q <= 1.3 with image noise, ~0 without
+            assert np.all(r.verdict == -1) and np.all(r.kappa == 0)
+            assert np.all(r.epi_ratio < 0.8 * c.epipolar_arm)
+        else:  # measured q 16-24 with image noise, ~5e7 without
+            assert np.all(r.verdict == 1) and np.all(r.kappa == 1)
+            assert np.all(r.epi_ratio > 2.5 * c.epipolar_camera)

@@ -26,15 +26,32 @@ node's own place on the map.
 **Camera shifts.** A shifted camera moves the images of the targets and of the arm's poses alike,
 and at t = 7000 the input map hardly moves any more. Each step the gross move also shows where the
 winner's own pose is now seen, v(θ_s) ≈ v_i + pinv(A_s)(θ_s - θ_i) (no extra movement), so its
-image moved by δ = v(θ_s) - w_s. The winners' offsets u - w_s, summed since the alarm, regress on
-the summed δ with slope ≈ 1 if the targets' images moved too (a camera) and ≈ 0 if only the arm's
-did (a lengthened segment); κ = clip(slope, 0, 1)². Then
+image moved by δ = v(θ_s) - w_s. Then
     w_r += κ γ'(τ) exp(-|w_r - w_s|² / 2ρ'(τ)²) δ     (γ' from `follow` to 0, ρ' 6 -> 1 spacings)
 re-anchors the input map to where the cameras now see the nodes' poses, and the θ increments
 above are passed on with weight 1 - κ. (Re-anchoring after an extension would push the map off
-the targets; there the θ increments are right.) The book's update of the winner is left as it is; when the response
-ends, the book's rule alone goes on. Nothing here depends on the lattice, so it serves the neural
-gas too. What was tried and did no better is listed in docs/beyond-the-book.md.
+the targets; there the θ increments are right.) So everything hangs on κ: 1 for a camera, 0 for
+the arm.
+
+**Camera or arm: the epipolar test.** Every image pair the learner sees — a target's u and the end
+effector's v_gross, v_final — is the image of one 3-D point in two cameras, so while the cameras
+stay put all of them satisfy [x2, y2, 1] F [x1, y1, 1]ᵀ = 0 for one fundamental matrix F. The
+learner keeps the last `window + reference` steps' pairs; at an alarm it fits F to the pairs of the
+`reference` steps (all from before the change; Hartley's normalised 8-point least squares, rank 2)
+and compares the median Sampson distance of the pairs since the change (the last window / 2 steps
+before the alarm, and every step after it) with the median of the reference pairs, q. A changed
+arm shows its end effector at other places, but still as images of 3-D points: q ≈ 1 (image noise
+alone; ~0 for ideal images). A moved or turned camera breaks the geometry: q ≈ 20 with 0.3 px of
+noise at 512 px, ~10⁷ without. q ≥ `epipolar_camera` gives κ = 1, q ≤ `epipolar_arm` κ = 0, from
+the first step of the response. In between, with too few finite pairs (fewer than 36 in the
+reference or 6 since the change), or with `epipolar=False`, κ comes from the older regression:
+the winners' offsets u - w_s, summed since the alarm, regress on the summed δ with slope ≈ 1 if
+the targets' images moved too and ≈ 0 if only the arm's did; κ = clip(slope, 0, 1)². (A camera
+moved exactly along the baseline keeps F and would pass for the arm.) Only camera images enter.
+
+The book's update of the winner is left as it is; when the response ends, the book's rule alone
+goes on. Nothing here depends on the lattice, so it serves the neural gas too. What was tried and
+did no better is listed in docs/beyond-the-book.md.
 """
 
 from __future__ import annotations
@@ -75,6 +92,10 @@ class RelearnConfig:
     If the targets' images moved too (a camera shift, judged by κ), the input map follows the
     image of the winner's own pose instead of θ being corrected: `follow` (times κ and the same
     linear fall) over `follow_radius` → `radius_final` node spacings. `follow=0`: never.
+    κ is decided by the epipolar test (`epipolar`): the new image pairs' median Sampson distance
+    from the epipolar geometry fitted before the change, over the reference pairs' median, is
+    ≥ `epipolar_camera` (a camera moved: κ = 1) or ≤ `epipolar_arm` (the arm changed: κ = 0);
+    otherwise, or with `epipolar=False`, the regression gives κ.
     `respond=False` only detects (and records alarms); the book's rule is then untouched.
     """
 
@@ -90,6 +111,9 @@ class RelearnConfig:
     w_strength: float = 0.1
     follow: float = 1.0
     follow_radius: float = 6.0
+    epipolar: bool = True
+    epipolar_arm: float = 2.0
+    epipolar_camera: float = 4.0
     respond: bool = True
 
     def __post_init__(self):
@@ -102,6 +126,12 @@ class RelearnConfig:
         object.__setattr__(self, "w_strength", _positive("w_strength", self.w_strength, minimum=0))
         object.__setattr__(self, "follow", _positive("follow", self.follow, minimum=0))
         object.__setattr__(self, "follow_radius", _positive("follow_radius", self.follow_radius))
+        if not isinstance(self.epipolar, (bool, np.bool_)):
+            _fail(f"relearn epipolar must be True or False, got {self.epipolar!r}")
+        for name in ("epipolar_arm", "epipolar_camera"):
+            object.__setattr__(self, name, _positive(name, getattr(self, name), minimum=1))
+        if self.epipolar_camera < self.epipolar_arm:
+            _fail(f"relearn epipolar_camera must be >= epipolar_arm ({self.epipolar_arm}), got {self.epipolar_camera}")
         if self.factor <= 1:
             _fail(f"relearn factor must be > 1 (a rise of the error), got {self.factor}")
         for name in ("strength", "a_strength", "w_strength", "follow"):
@@ -113,7 +143,9 @@ class ReLearner:
     """Per-network change detector and response for a learner of K networks.
 
     alarms: list of (network index, step) for every alarm raised; since (K,) the step of each
-    network's latest alarm (-1: none); spacing (K,) the node spacing (camera-space metric) at it.
+    network's latest alarm (-1: none); spacing (K,) the node spacing (camera-space metric) at it;
+    kappa (K,) the latest κ; epi_ratio (K,) the epipolar test's q (NaN: none) and verdict (K,)
+    its decision (1 camera, -1 arm, 0 none: the regression's κ).
     """
 
     def __init__(self, config: RelearnConfig, K: int):
@@ -126,6 +158,16 @@ class ReLearner:
         self.sum_offset = np.zeros((K, 4))
         self.sum_moved = np.zeros((K, 4))
         self.kappa = np.zeros(K)
+        # The last window + reference steps' image pairs u, v_gross, v_final, as a ring per network.
+        self.points = np.full((K, config.window + config.reference, 3, 4), np.nan)
+        self.recorded = 0
+        # Per network, from its latest alarm: the fundamental matrix fitted to the reference steps'
+        # image pairs, their median Sampson distance, and the Sampson distances since the change.
+        self.fundamental = np.full((K, 3, 3), np.nan)
+        self.epi_scale = np.full(K, np.nan)
+        self.epi_recent: list[np.ndarray] = [np.zeros(0) for _ in range(K)]
+        self.epi_ratio = np.full(K, np.nan)
+        self.verdict = np.zeros(K, dtype=np.int8)  # 1 camera, -1 arm, 0 undecided (regression κ)
 
     # --- detection ----------------------------------------------------------------------------
 
@@ -169,13 +211,74 @@ class ReLearner:
         step 7 taught nothing). The learner's θ and A are changed in place.
         """
         t = learner.t
-        self.observe(t, move.u, move.v_gross, learner.metric)
-        if not self.config.respond:
+        c = self.config
+        if c.epipolar:
+            self.points[:, self.recorded % self.points.shape[1]] = np.stack([move.u, move.v_gross, move.v_final], 1)
+            self.recorded += 1
+        fired = self.observe(t, move.u, move.v_gross, learner.metric)
+        if c.epipolar:
+            for k in np.flatnonzero(fired):
+                self._fit_epipolar(k)
+        if not c.respond:
             return
         for k in np.flatnonzero(self.responding(t)):
             if self.since[k] == t:
                 self.spacing[k] = node_spacing(learner.w[k], learner.metric[k])
+            elif c.epipolar and np.isfinite(self.epi_scale[k]):
+                pts = self.points[k, (self.recorded - 1) % self.points.shape[1]]
+                self.epi_recent[k] = np.concatenate([self.epi_recent[k], self._sampson(k, pts)])
+            self._decide(k)
             self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k], move.u[k], move)
+
+    # --- camera or arm? the epipolar test --------------------------------------------------------
+
+    def _ring(self, k: int, first: int, last: int) -> np.ndarray:
+        """Network k's recorded image pairs from `first` to `last` steps ago (1: the latest), (n, 4)."""
+        M = self.points.shape[1]
+        last = min(last, self.recorded, M)
+        idx = (self.recorded - np.arange(first, last + 1)) % M
+        pts = self.points[k, idx].reshape(-1, 4)
+        return pts[np.isfinite(pts).all(-1)]
+
+    def _fit_epipolar(self, k: int) -> None:
+        """At an alarm: fit F to the reference steps' image pairs (all older than the window, so
+        from before the change), and measure the Sampson distances of the steps since the change."""
+        c = self.config
+        self.fundamental[k] = np.nan
+        self.epi_scale[k] = np.nan
+        self.epi_recent[k] = np.zeros(0)
+        ref = self._ring(k, c.window + 1, c.window + c.reference)
+        if len(ref) < 4 * 9:
+            return  # too few image pairs: the regression alone decides
+        F = fit_fundamental(ref[:, :2], ref[:, 2:])
+        if F is None:
+            return
+        self.fundamental[k] = F
+        r = sampson_distance(F, ref[:, :2], ref[:, 2:])
+        # A floor far below any sensor's noise keeps ideal (noise-free) images from dividing by ~0.
+        floor = 1e-9 * float(np.sqrt(np.mean(np.var(ref, axis=0))))
+        self.epi_scale[k] = max(float(np.median(r)), floor)
+        # The alarm comes about window / 2 steps after the change: those steps' pairs are new.
+        self.epi_recent[k] = self._sampson(k, self._ring(k, 1, max(c.window // 2, 1)))
+
+    def _sampson(self, k: int, pts: np.ndarray) -> np.ndarray:
+        pts = pts[np.isfinite(pts).all(-1)]
+        return sampson_distance(self.fundamental[k], pts[:, :2], pts[:, 2:])
+
+    def _decide(self, k: int) -> None:
+        """verdict[k]: 1 if the new image pairs break the old epipolar geometry (a camera moved),
+        -1 if they keep it (the arm changed), 0 if undecided or unknown (the regression decides)."""
+        c = self.config
+        self.verdict[k] = 0
+        self.epi_ratio[k] = np.nan
+        if not (c.epipolar and np.isfinite(self.epi_scale[k]) and len(self.epi_recent[k]) >= 6):
+            return
+        q = float(np.median(self.epi_recent[k])) / self.epi_scale[k]
+        self.epi_ratio[k] = q
+        if q >= c.epipolar_camera:
+            self.verdict[k] = 1
+        elif q <= c.epipolar_arm:
+            self.verdict[k] = -1
 
     def _transfer(self, learner, k, t, s, d_theta, d_A, u, move) -> None:
         """One step of the response in network k (see the module docstring)."""
@@ -206,6 +309,8 @@ class ReLearner:
             sm = self.sum_moved[k]
             ratio = (self.sum_offset[k] * sm * m).sum() / max((sm * sm * m).sum(), 1e-300)
             kappa = float(np.clip(ratio, 0.0, 1.0)) ** 2
+            if self.verdict[k]:
+                kappa = 1.0 if self.verdict[k] > 0 else 0.0
             self.kappa[k] = kappa
             rho_f = c.follow_radius * (min(c.radius_final, c.follow_radius) / c.follow_radius) ** frac * self.spacing[k]
             g_f = (c.follow * kappa * fall) * np.exp(d2 * (-0.5 / rho_f ** 2))
@@ -222,6 +327,43 @@ class ReLearner:
             # many targets, is how far the image of its cell has moved.
             g[s] = c.strength * fall
             w += (c.w_strength / c.strength * g)[:, None] * (u - w[s])[None, :]
+
+
+def fit_fundamental(x1: np.ndarray, x2: np.ndarray) -> np.ndarray | None:
+    """Fundamental matrix F (3, 3) with [x2, 1] F [x1, 1]^T ≈ 0 for image pairs x1, x2 (n, 2), n >= 8:
+    Hartley's normalised 8-point algorithm (least squares, then rank 2). None if degenerate."""
+    def normaliser(x):
+        m = x.mean(0)
+        d = np.sqrt(((x - m) ** 2).sum(-1)).mean()
+        if not d > 0:
+            return None
+        a = math.sqrt(2) / d
+        return np.array([[a, 0, -a * m[0]], [0, a, -a * m[1]], [0, 0, 1]])
+
+    if len(x1) < 8:
+        return None
+    T1, T2 = normaliser(x1), normaliser(x2)
+    if T1 is None or T2 is None:
+        return None
+    h1 = np.c_[x1, np.ones(len(x1))] @ T1.T
+    h2 = np.c_[x2, np.ones(len(x2))] @ T2.T
+    design = (h2[:, :, None] * h1[:, None, :]).reshape(-1, 9)
+    F = np.linalg.svd(design, full_matrices=False)[2][-1].reshape(3, 3)
+    U, S, Vt = np.linalg.svd(F)
+    F = (U * np.array([S[0], S[1], 0.0])) @ Vt
+    F = T2.T @ F @ T1
+    return F / np.linalg.norm(F)
+
+
+def sampson_distance(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """(n,) first-order distance of image pairs x1, x2 (n, 2) from the epipolar geometry F."""
+    h1 = np.c_[x1, np.ones(len(x1))]
+    h2 = np.c_[x2, np.ones(len(x2))]
+    Fx1 = h1 @ F.T
+    Ftx2 = h2 @ F
+    num = np.einsum("ni,ni->n", h2, Fx1)
+    den = Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx2[:, 0] ** 2 + Ftx2[:, 1] ** 2
+    return np.abs(num) / np.sqrt(np.maximum(den, 1e-300))
 
 
 def node_spacing(w: np.ndarray, metric: np.ndarray) -> float:
