@@ -430,16 +430,19 @@ _SERIES = (
     {"label": "extend", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#d62728", "fill": "#d62728"}},
     {"label": "restore", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#555", "fill": "#555"}},
     {"label": "camera", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 9, "stroke": "#3c78c8", "fill": "#3c78c8"}},
+    {"label": "noticed", "stroke": "rgba(0,0,0,0)", "points": {"show": True, "size": 7, "stroke": "#8e44ad", "fill": "#fff"}},
 )
-MARK_KINDS = ("extend", "restore", "camera")
+MARK_KINDS = ("extend", "restore", "camera", "noticed")  # "noticed": fast re-learning's change alarm
 
 
 def _plot_data(snap) -> tuple[np.ndarray, ...]:
-    """(steps, gross, corrected, and one series per kind of change); marks sit on the first point after a change."""
+    """(steps, gross, corrected, and one series per kind of change); marks sit on the first point after a change
+    (the evaluation made right after it, or the next one for an alarm, which comes between evaluations)."""
     steps, gross, corrected = snap.history
     marks = {kind: np.full(len(steps), np.nan) for kind in MARK_KINDS}
     for step, kind in snap.marks:
         idx = np.flatnonzero(steps == step)
+        idx = idx[-1:] if len(idx) else np.flatnonzero(steps > step)[:1]
         if len(idx) and kind in marks:
-            marks[kind][idx[-1]] = corrected[idx[-1]]
+            marks[kind][idx[0]] = corrected[idx[0]]
     return (steps, gross, corrected) + tuple(marks[kind] for kind in MARK_KINDS)

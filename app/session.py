@@ -232,6 +232,8 @@ class Session:
         self._network = describe_config(learner.config)
         self._eval_targets = learner.config.workspace.sample(np.random.default_rng([seed, 7]), self.eval_targets)
         self.history = ErrorHistory()
+        # Alarms of fast re-learning (vmc.relearn) already in the network are not news.
+        self._alarms_seen = 0 if learner.relearn is None else len(learner.relearn.alarms)
         self._plan: dict[int, str] = {}
         self._generation += 1
         self._arm_version += 1
@@ -660,12 +662,24 @@ class Session:
         now = time.perf_counter()
         self._done.append((now, self._total))
         t = self.learner.t
+        self._announce_alarms()
         # Every eval_every steps, but when running as fast as it goes no more often than the plot
         # can show it (EVAL_PERIOD): each evaluation costs as much as a few learning steps. The
         # book run (a plan is set) measures every eval_every steps, like Fig. 11.7.
         throttled = self._running and self._speed is None and not self._plan
         if t % self.eval_every == 0 and (not throttled or t % 1000 == 0 or now - self._eval_time >= EVAL_PERIOD):
             self._evaluate()
+
+    def _announce_alarms(self) -> None:
+        """Mark and say when fast re-learning noticed a change in the network shown (lock held)."""
+        rl = self.learner.relearn
+        if rl is None or len(rl.alarms) <= self._alarms_seen:
+            return
+        new, self._alarms_seen = rl.alarms[self._alarms_seen:], len(rl.alarms)
+        for k, step in new:
+            if k == 0:
+                self.history.mark(step, "noticed")
+                self._message = alarm_text(rl, 0, step)
 
     def _carry_out(self, event: str) -> None:
         if event == "extend":
@@ -707,6 +721,15 @@ class Session:
             return None
         return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
                      r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
+
+
+def alarm_text(relearn, k: int, step: int) -> str:
+    """What the change detector of network k said at its alarm at `step`, in words."""
+    verdict = int(relearn.verdict[k]) if hasattr(relearn, "verdict") else 0
+    kind = {1: "a camera moved", -1: "the arm changed"}.get(verdict, "a change of unknown kind")
+    how = " (epipolar test)" if verdict else ""
+    return (f"the cameras noticed a change at step {step}: {kind}{how}; fast re-learning for "
+            f"{relearn.config.duration} steps")
 
 
 def check_seed(seed) -> int:

@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
     sys.path.insert(0, str(ROOT))
 
+from app.panel import _plot_data
 from app.session import Session
 from vmc import Config, Learner, Schedules
 from helpers import wait_until
@@ -151,3 +152,37 @@ def test_a_new_network_while_running_is_trained_from_its_start(session):
     reference = Learner(Config(arm="arm3", seeds=(5,), schedules=Schedules()))
     reference.step(session.learner.t)
     assert same_state(session.learner, reference)
+
+
+def test_fast_relearning_says_what_it_noticed_and_marks_it():
+    """With "Fast re-learning" on, the alarm (raised in the learner process, read from the mirror)
+    becomes a mark on the error plot and a sentence naming the kind of change."""
+    for change, expected in (("extend", "the arm changed"), ("camera", "a camera moved")):
+        s = Session("arm3", 0, eval_targets=20, process=change == "extend")
+        try:
+            s.set_options(relearn=True)
+            s.reset()
+            if change == "extend":
+                s.run()
+                assert wait_until(lambda: s.learner.t >= 7000, 60)
+                s.extend()
+            else:
+                s.step(7000)
+                s.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
+            changed_at = s.learner.t
+            if change == "extend":
+                # ... until the live plot has a point after the alarm (it evaluates ~5 times a second)
+                assert wait_until(lambda: s.snapshot().history[0].max() > changed_at + 40, 30)
+                s.pause()
+            else:
+                s.step(100)
+            snap = s.snapshot()
+            noticed = [t for t, kind in snap.marks if kind == "noticed"]
+            assert len(noticed) == 1 and changed_at < noticed[0] <= changed_at + 40, (noticed, changed_at)
+            assert f"noticed a change at step {noticed[0]}: {expected} (epipolar test)" in snap.message
+            # On the plot it sits on the first evaluation after the alarm (alarms fall between them).
+            steps, *_, noticed_series = _plot_data(snap)
+            shown = np.flatnonzero(np.isfinite(noticed_series))
+            assert len(shown) == 1 and steps[shown[0]] == steps[steps > noticed[0]][0]
+        finally:
+            s.close()
