@@ -585,7 +585,7 @@ class Session:
         i = min(len(trace.thetas) - 1, int(elapsed / TRACE_SECONDS * len(trace.thetas)))
         return trace, i
 
-    # --- the learner thread -----------------------------------------------------------------
+    # --- the session's thread: following the learner process, or training here ------------------
 
     def _loop(self) -> None:
         while not self._stop.is_set():
