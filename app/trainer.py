@@ -140,6 +140,17 @@ def _train(conn, learner, epoch: int, plan: dict, live_state, timing: dict):
             return msg
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process `pid` so far (from /proc; 0 if it is gone): for the
+    benchmark and tests, which measure what the learner process and the browser use."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 class Trainer:
     """The session's handle on the learner process (started on first use, one per session)."""
 

@@ -37,19 +37,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
     sys.path.insert(0, str(ROOT))
 
+from app.trainer import cpu_seconds  # noqa: E402  (one /proc reader for the learner process and the browser)
+
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--disable-dev-shm-usage"]
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process `pid` so far (from /proc; 0 if it is gone)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def browser_cpu_seconds() -> float:

@@ -20,14 +20,9 @@ if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
 
 from app.panel import _plot_data
 from app.session import Session
+from app.trainer import cpu_seconds
 from vmc import Config, Learner, Schedules
 from helpers import wait_until
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process `pid` (from /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def same_state(a: Learner, b: Learner) -> bool:
