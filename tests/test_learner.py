@@ -209,3 +209,16 @@ def test_learn_at_a_placed_target():
     assert [rng.bit_generator.state for rng in learner.train_rngs] == state
     with pytest.raises(ValueError, match="finite"):
         learner.learn_at([np.nan, 0, 0])
+
+
+def test_winners_in_blocks_of_targets_are_the_winners_of_all_at_once(monkeypatch):
+    """A large evaluation is scored in blocks of targets (memory); the winners must not change."""
+    import vmc.learner as learner_module
+
+    rng = np.random.default_rng(0)
+    w, u, metric = rng.normal(size=(3, 50, 4)), rng.normal(size=(3, 1001, 4)), rng.uniform(0.5, 2.0, (3, 4))
+    at_once = learner_module.winners(w, u, metric)
+    brute = (((u[:, :, None, :] - w[:, None, :, :]) ** 2) * metric[:, None, None, :]).sum(-1).argmin(-1)
+    assert np.array_equal(at_once, brute)
+    monkeypatch.setattr(learner_module, "_SCORE_BLOCK", 3 * 50 * 7)  # blocks of 7 targets, the last one short
+    assert np.array_equal(learner_module.winners(w, u, metric), at_once)

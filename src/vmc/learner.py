@@ -70,6 +70,9 @@ class Positioning:
     seen: np.ndarray
 
 
+_SCORE_BLOCK = 1 << 24  # scores (8 bytes each) per block in `winners`: 128 MB
+
+
 def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
     """s = argmin_r |w_r - u|_M for each network: w (K, N, 4), u (K, M, 4) -> (K, M).
 
@@ -77,8 +80,14 @@ def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> n
     """
     wm = w if metric is None else w * metric[:, None, :]
     # |w - u|² = |w|² - 2 u·w + |u|² (weighted); the last term does not change the argmin.
-    score = (wm * w).sum(-1)[:, None, :] - 2.0 * (u @ np.swapaxes(wm, 1, 2))
-    return score.argmin(-1)
+    # In blocks of targets, so that a large evaluation (K × M × N scores) stays small in memory.
+    norms = (wm * w).sum(-1)[:, None, :]
+    wmT = np.swapaxes(wm, 1, 2)
+    M = u.shape[1]
+    block = max(1, _SCORE_BLOCK // max(1, w.shape[0] * w.shape[1]))
+    if M <= block:
+        return (norms - 2.0 * (u @ wmT)).argmin(-1)
+    return np.concatenate([(norms - 2.0 * (u[:, i:i + block] @ wmT)).argmin(-1) for i in range(0, M, block)], axis=1)
 
 
 def position(w, theta, A, u, move, corrections: int = 1, metric=None) -> Positioning:
