@@ -347,6 +347,19 @@ def test_live_state_carries_a_learner_to_a_copy_and_back(config):
     np.testing.assert_array_equal(a.A, b.A)
 
 
+def test_a_map_from_before_the_catch_up_ring_still_loads(tmp_path):
+    """Fast re-learning's catch-up ring came after map format 1: a map without it resumes with it empty."""
+    learner = Learner(Config(lattice_shape=(4, 5, 3), seeds=(3,), relearn=RelearnConfig()))
+    learner.step(100)
+    members = _members(save_learner(learner, tmp_path / "new"))
+    old = {name: data for name, data in members.items() if not name.startswith("state/relearn.past_")}
+    assert len(old) < len(members)
+    _write(tmp_path / "old.npz", old)
+    loaded = load_learner(tmp_path / "old.npz")
+    _assert_same_state(learner, loaded)
+    assert not loaded.relearn.past_winner.any() and loaded.relearn.past_theta.shape == learner.relearn.past_theta.shape
+
+
 def test_a_map_in_memory_with_nan_loads_only_when_allowed():
     learner = Learner(Config(arm="arm3", seeds=(0,)))
     learner.A[0, 0] = np.nan  # not yet found diverged: a copy for the learner process to find out

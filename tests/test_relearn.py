@@ -1,12 +1,18 @@
 """Change detection from the cameras alone, and the fast re-learning response."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
+from vmc.persistence import load_learner, map_bytes
 from vmc.relearn import ReLearner, RelearnConfig, fit_fundamental, node_spacing, sampson_distance
 from vmc.sensors import parse_sensor
 from vmc.world import World
+
+
+EVAL_TARGETS = 10_000  # for the recovery ratios of the slow tests
 
 
 def _feed(detector, misses, start=0):
@@ -42,7 +48,8 @@ def test_detector_waits_for_the_warmup():
 def test_relearn_options_are_checked():
     for kwargs in ({"factor": 1.0}, {"window": 0}, {"strength": 1.5}, {"radius": -1}, {"warmup": 1.5},
                    {"a_strength": 2}, {"w_strength": -0.1}, {"follow": 1.5}, {"follow": -1}, {"follow_radius": 0},
-                   {"epipolar": "yes"}, {"epipolar_arm": 0.5}, {"epipolar_camera": 1.5}):
+                   {"epipolar": "yes"}, {"epipolar_arm": 0.5}, {"epipolar_camera": 1.5}, {"catch_up": 1},
+                   {"respond": "no"}):
         with pytest.raises(ConfigError) as err:
             RelearnConfig(**kwargs)
         assert "\n" not in str(err.value)
@@ -58,6 +65,54 @@ def test_detection_alone_leaves_learning_bit_identical():
     watched.step(400)
     for name in ("w", "theta", "A"):
         assert np.array_equal(getattr(plain, name), getattr(watched, name))
+
+
+def test_the_catch_up_ring_keeps_the_last_steps_increments_in_order():
+    learner = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1), relearn=RelearnConfig(window=10)))
+    r = learner.relearn
+    seen = []
+    for _ in range(8):
+        learner.step(1)
+        seen.append((learner.last.winner.copy(), learner.last.u.copy(), learner.last.theta_gross.copy()))
+    n = len(r.past_winner)
+    assert n == 5 and r.past_count == 8  # window // 2 steps
+    for j, (winner, u, theta) in enumerate(seen[-n:]):
+        i = (r.past_count - n + j) % n
+        assert np.array_equal(r.past_winner[i], winner)
+        assert np.array_equal(r.past_u[i], u) and np.array_equal(r.past_theta[i], theta)
+
+
+def test_catch_up_passes_on_the_steps_before_the_alarm_and_nothing_else():
+    """Two copies of one trained learner, with and without catch-up: alike until the alarm; at the
+    alarm the catch-up copy has also passed on the increments of the window // 2 steps before."""
+    trained = Learner(Config(seeds=(0, 1), relearn=RelearnConfig()))
+    trained.step(5000)
+    with_catch_up = load_learner("copy", map_bytes(trained))
+    without = load_learner("copy", map_bytes(trained))
+    without.relearn.config = dataclasses.replace(without.relearn.config, catch_up=False)
+    for learner in (with_catch_up, without):
+        learner.extend_last_segment()
+    for _ in range(40):  # the alarm comes within ~15 steps of the change
+        assert np.array_equal(with_catch_up.theta, without.theta)
+        with_catch_up.step(1)
+        without.step(1)
+        if with_catch_up.relearn.alarms:
+            break
+    assert with_catch_up.relearn.alarms and with_catch_up.relearn.alarms == without.relearn.alarms
+    moved = np.abs(with_catch_up.theta - without.theta).max(axis=-1)  # (K, N)
+    k, _ = with_catch_up.relearn.alarms[0]
+    r = with_catch_up.relearn
+    assert all(moved[j].max() == 0 for j in range(trained.K) if j != k)  # no alarm there yet
+    # The extra increments spread from the earlier steps' winners, falling off with distance
+    # (measured: median 0.42 rad in the nearest third of the nodes, 0.23 in the farthest).
+    w, m = without.w[k], without.metric[k]
+    d = np.sqrt(np.einsum("rnj,rnj,j->rn", w[:, None] - w[r.past_winner[:, k]][None], w[:, None] - w[r.past_winner[:, k]][None], m))
+    near = d.min(axis=1)
+    rho = r.config.radius * r.spacing[k]
+    assert moved[k][near < 0.5 * rho].min() > 0
+    order = np.argsort(near)
+    third = len(order) // 3
+    assert np.median(moved[k][order[:third]]) > 1.4 * np.median(moved[k][order[-third:]])
 
 
 def test_node_spacing_of_a_regular_grid():
@@ -143,21 +198,22 @@ def test_no_false_alarms_in_a_full_run_of_8_seeds():
 
 @pytest.mark.slow
 def test_fast_relearning_after_the_extension_8_seeds():
-    """The issue's protocol: extension at 7000; 300 steps later, and at 10 000."""
+    """The issue's protocol: extension at 7000; 300 steps later, and at 10 000. Evaluated on 10 000
+    targets: the error is heavy-tailed, and a mean over 1000 varies by ~5 % per seed."""
     result = {}
     for name, relearn in (("book", None), ("relearn", RelearnConfig())):
         learner = Learner(Config(seeds=tuple(range(8)), relearn=relearn))
         learner.step(7000)
-        pre = np.median(positioning_error(learner, 1000)[:, 1])
+        pre = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
         learner.extend_last_segment()
         learner.step(300)
-        at300 = np.median(positioning_error(learner, 1000)[:, 1])
+        at300 = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
         learner.step(2700)
-        result[name] = (pre, at300, np.median(positioning_error(learner, 1000)[:, 1]))
+        result[name] = (pre, at300, np.median(positioning_error(learner, EVAL_TARGETS)[:, 1]))
     pre, at300, final = result["relearn"]
-    assert at300 < 1.7 * pre  # measured 1.61x with these seeds and targets (1.494x in docs/beyond-the-book.md)
-    assert at300 < 0.35 * result["book"][1]
-    assert final <= 1.05 * result["book"][2]  # no loss of final accuracy
+    assert at300 < 1.6 * pre  # measured 1.49x; 1.50x in expectation (1.58x without catch-up), docs/beyond-the-book.md
+    assert at300 < 0.35 * result["book"][1]  # measured 0.25
+    assert final <= 1.05 * result["book"][2]  # no loss of final accuracy (measured 0.89)
 
 
 @pytest.mark.slow
@@ -165,13 +221,13 @@ def test_fast_relearning_after_a_camera_shift_8_seeds():
     """Camera 2 moved and turned at 7000: the input map follows the image (κ = 1 by the epipolar test)."""
     learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
     learner.step(7000)
-    pre = np.median(positioning_error(learner, 1000)[:, 1])
+    pre = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
     learner.world.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
     learner.step(300)
-    at300 = np.median(positioning_error(learner, 1000)[:, 1])
+    at300 = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
     assert sorted(k for k, _ in learner.relearn.alarms) == list(range(8))
     assert np.all(learner.relearn.kappa == 1)
-    assert at300 < 1.6 * pre  # measured 1.43x with these seeds and targets (1.415x in docs/beyond-the-book.md)
+    assert at300 < 1.55 * pre  # measured 1.42x with these seeds and targets (1.38x in docs/beyond-the-book.md)
 
 
 @pytest.mark.slow

@@ -144,7 +144,7 @@ class Learner:
         self.redundancy = None
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.
         self.gas = NeuralGas(config.gas, self.N, config.schedules.eps.t_max) if config.input_map == "gas" else None
-        self.relearn = ReLearner(config.relearn, self.K) if config.relearn is not None else None
+        self.relearn = ReLearner(config.relearn, self.K, self.L) if config.relearn is not None else None
         if config.null_space == "learned" and self.L > len(config.lattice_shape):
             self.redundancy = NullSpaceResolver(
                 self.K, self.N, self.L, 4, len(config.lattice_shape), midrange(self.world.arm.lower, self.world.arm.upper),

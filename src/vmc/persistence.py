@@ -45,6 +45,9 @@ SUFFIX = ".npz"
 CORE_STATE = ("w", "theta", "A", "metric", "guard_count", "unseen_count", "diverged_at")
 # Learner attributes that are not state: rebuilt from the configuration, or saved on their own.
 _NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_k", "_d2", "K", "N", "L"}
+# State added after map format 1 began: a map without it starts from the fresh learner's value.
+# (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map.)
+_LATER_STATE = ("relearn.past_",)
 _ARM_ARRAYS = ("origins", "axes", "prismatic", "tip", "lower", "upper")
 _MAX_NAME = 128
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._ -]*$")
@@ -460,7 +463,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     unknown = [n for n in unknown if not _settable(learner, n)]
     if unknown:
         raise MapFileError(f"{path} holds state this vmc does not know ({', '.join(unknown)}); upgrade vmc")
-    missing = sorted(n for n in fresh_arrays if n not in state)
+    missing = sorted(n for n in fresh_arrays if n not in state and not n.startswith(_LATER_STATE))
     if missing:
         raise MapFileError(f"{path} lacks state this vmc needs ({', '.join(missing)}); it cannot be resumed")
     for name, value in state.items():

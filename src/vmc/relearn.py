@@ -21,7 +21,9 @@ typical node spacings, as σ does in the book's schedules. The w term lets the i
 image that moved (a shifted camera): averaged over targets, u - w_s is how far the image of the
 winner's cell moved. Unlike re-raising σ' (which pulls neighbours towards the winner's own θ*
 and blurs the map; measured: 0.0033 after 300 steps against 0.0015), the increment keeps each
-node's own place on the map.
+node's own place on the map. The alarm comes about window / 2 steps after the change; at the
+alarm the increments of those steps (kept in a ring) are passed on too (`catch_up`), so the
+response starts from the change.
 
 **Camera shifts.** A shifted camera moves the images of the targets and of the arm's poses alike,
 and at t = 7000 the input map hardly moves any more. Each step the gross move also shows where the
@@ -96,6 +98,8 @@ class RelearnConfig:
     from the epipolar geometry fitted before the change, over the reference pairs' median, is
     ≥ `epipolar_camera` (a camera moved: κ = 1) or ≤ `epipolar_arm` (the arm changed: κ = 0);
     otherwise, or with `epipolar=False`, the regression gives κ.
+    `catch_up`: the alarm comes about window / 2 steps after the change; at the alarm, the
+    increments of those steps are passed on too, so the response starts from the change.
     `respond=False` only detects (and records alarms); the book's rule is then untouched.
     """
 
@@ -114,6 +118,7 @@ class RelearnConfig:
     epipolar: bool = True
     epipolar_arm: float = 2.0
     epipolar_camera: float = 4.0
+    catch_up: bool = True
     respond: bool = True
 
     def __post_init__(self):
@@ -126,8 +131,9 @@ class RelearnConfig:
         object.__setattr__(self, "w_strength", _positive("w_strength", self.w_strength, minimum=0))
         object.__setattr__(self, "follow", _positive("follow", self.follow, minimum=0))
         object.__setattr__(self, "follow_radius", _positive("follow_radius", self.follow_radius))
-        if not isinstance(self.epipolar, (bool, np.bool_)):
-            _fail(f"relearn epipolar must be True or False, got {self.epipolar!r}")
+        for name in ("epipolar", "catch_up", "respond"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                _fail(f"relearn {name} must be True or False, got {getattr(self, name)!r}")
         for name in ("epipolar_arm", "epipolar_camera"):
             object.__setattr__(self, name, _positive(name, getattr(self, name), minimum=1))
         if self.epipolar_camera < self.epipolar_arm:
@@ -148,7 +154,7 @@ class ReLearner:
     its decision (1 camera, -1 arm, 0 none: the regression's κ).
     """
 
-    def __init__(self, config: RelearnConfig, K: int):
+    def __init__(self, config: RelearnConfig, K: int, L: int = 3):
         self.config = config
         self.K = K
         self.history = np.full((K, config.window + config.reference), np.nan)
@@ -168,6 +174,16 @@ class ReLearner:
         self.epi_recent: list[np.ndarray] = [np.zeros(0) for _ in range(K)]
         self.epi_ratio = np.full(K, np.nan)
         self.verdict = np.zeros(K, dtype=np.int8)  # 1 camera, -1 arm, 0 undecided (regression κ)
+        # For `catch_up`: the last window // 2 steps' winners, increments and gross moves, a ring
+        # over the steps (L: the arm's joints).
+        n = max(config.window // 2, 1)
+        self.past_winner = np.zeros((n, K), dtype=np.int64)
+        self.past_d_theta = np.zeros((n, K, L))
+        self.past_d_A = np.zeros((n, K, L, 4))
+        self.past_u = np.zeros((n, K, 4))
+        self.past_v = np.zeros((n, K, 4))
+        self.past_theta = np.zeros((n, K, L))
+        self.past_count = 0
 
     # --- detection ----------------------------------------------------------------------------
 
@@ -224,11 +240,35 @@ class ReLearner:
         for k in np.flatnonzero(self.responding(t)):
             if self.since[k] == t:
                 self.spacing[k] = node_spacing(learner.w[k], learner.metric[k])
+                self.sum_offset[k] = 0.0
+                self.sum_moved[k] = 0.0
             elif c.epipolar and np.isfinite(self.epi_scale[k]):
                 pts = self.points[k, (self.recorded - 1) % self.points.shape[1]]
                 self.epi_recent[k] = np.concatenate([self.epi_recent[k], self._sampson(k, pts)])
             self._decide(k)
-            self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k], move.u[k], move)
+            if self.since[k] == t and c.catch_up:
+                # The steps between the change and the alarm, oldest first, as if the response
+                # had started at the change.
+                n = len(self.past_winner)
+                for j in range(min(self.past_count, n), 0, -1):
+                    i = (self.past_count - j) % n
+                    self._transfer(learner, k, t, int(self.past_winner[i, k]), self.past_d_theta[i, k],
+                                   self.past_d_A[i, k], self.past_u[i, k], self.past_v[i, k], self.past_theta[i, k])
+            self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k],
+                           move.u[k], move.v_gross[k], move.theta_gross[k])
+        if c.catch_up:
+            self._remember(move, d_theta, d_A)
+
+    def _remember(self, move, d_theta: np.ndarray, d_A: np.ndarray) -> None:
+        """Keep this step's winners, increments and gross moves in the ring of the last steps."""
+        i = self.past_count % len(self.past_winner)
+        self.past_winner[i] = move.winner
+        self.past_d_theta[i] = d_theta
+        self.past_d_A[i] = d_A
+        self.past_u[i] = move.u
+        self.past_v[i] = move.v_gross
+        self.past_theta[i] = move.theta_gross
+        self.past_count += 1
 
     # --- camera or arm? the epipolar test --------------------------------------------------------
 
@@ -280,12 +320,13 @@ class ReLearner:
         elif q <= c.epipolar_arm:
             self.verdict[k] = -1
 
-    def _transfer(self, learner, k, t, s, d_theta, d_A, u, move) -> None:
-        """One step of the response in network k (see the module docstring)."""
+    def _transfer(self, learner, k, t, s, d_theta, d_A, u, v_gross, theta_gross) -> None:
+        """One step of the response in network k (see the module docstring): winner s, its
+        increments d_theta, d_A, the target's image u, and the gross move (theta_gross, seen at v_gross)."""
         c = self.config
         w, m = learner.w[k], learner.metric[k]
         if not (np.all(np.isfinite(d_theta)) and np.all(np.isfinite(d_A)) and np.all(np.isfinite(u))
-                and np.all(np.isfinite(move.v_gross[k]))):
+                and np.all(np.isfinite(v_gross))):
             return
         tau = t - self.since[k]
         frac = tau / c.duration
@@ -296,11 +337,8 @@ class ReLearner:
         if c.follow > 0:
             # Where the cameras now see the winner's own pose θ_s: from the gross move, seen at
             # v_i for θ_i, and the image Jacobian that A_s inverts (pinv A_s).
-            seen_s = move.v_gross[k] + np.linalg.pinv(learner.A[k, s]) @ (learner.theta[k, s] - move.theta_gross[k])
+            seen_s = v_gross + np.linalg.pinv(learner.A[k, s]) @ (learner.theta[k, s] - theta_gross)
             moved = seen_s - w[s]
-            if tau == 0:
-                self.sum_offset[k] = 0.0
-                self.sum_moved[k] = 0.0
             # Did the targets' images move with it? The winners' offsets u - w_s average to ~0
             # while the map fits the images; after a camera shift they average to the same
             # displacement as the winners' own images. κ = clip(regression of one on the other)².
