@@ -37,7 +37,8 @@ PICTURE_PERIOD = 0.5  # s between panel picture updates (the 3-D views update at
 DRAG_START = (0.3, 0.0, 0.12)
 NO_MAPS = "(no maps yet)"
 MAPS_PERIOD = 2.0  # s between re-reading the maps folder
-SENSOR_CHOICES = {"ideal": "ideal (no pixels)", "center": "pixel centres", "centroid": "sub-pixel centroid"}
+SENSOR_CHOICES = {"ideal": "ideal (no pixels)", "center": "pixel centres", "centroid": "sub-pixel centroid",
+                  "exact": "noise only (no pixel grid)"}
 MAP_CHOICES = {"lattice": "Kohonen lattice (book)", "gas": "neural gas"}
 NUDGE_START = ((0.02, 0.0, 0.0), (2.0, 0.0))  # (dx, dy, dz), (yaw°, pitch°)
 

@@ -38,7 +38,10 @@ from .history import ErrorHistory
 
 ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
 SEED_MAX = 2**32 - 1
-SENSOR_KINDS = ("ideal", "center", "centroid")  # ideal pinhole images, pixel centres, sub-pixel centroids
+# Ideal pinhole images, or a sensor (vmc.sensors) reporting pixel centres, sub-pixel centroids, or
+# unquantised coordinates with noise only.
+SENSOR_KINDS = ("ideal", "center", "centroid", "exact")
+_SENSOR_WORDS = {"center": "pixel centres", "centroid": "sub-pixel centroids", "exact": "no pixel grid"}
 INPUT_MAPS = ("lattice", "gas")
 NUDGE_MAX_DEG = 30.0  # one nudge turns a camera by at most this much
 BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
@@ -93,7 +96,7 @@ class Options:
     def of(cls, config: Config) -> "Options":
         """The options a configuration was built with (what a loaded map or a --config file holds)."""
         sensor = next((s for s in (config.sensors or ()) if s is not None), None)
-        return cls(sensor="ideal" if sensor is None else ("center" if sensor.mode == "center" else "centroid"),
+        return cls(sensor="ideal" if sensor is None else sensor.mode,
                    pixels=512 if sensor is None else sensor.pixels,
                    noise_px=0.0 if sensor is None else sensor.noise_std,
                    relearn=config.relearn is not None, input_map=config.input_map)
@@ -111,8 +114,7 @@ class Options:
 
     def describe(self) -> str:
         cams = "ideal cameras" if self.sensor == "ideal" else (
-            f"{self.pixels} px sensors ({'pixel centres' if self.sensor == 'center' else 'sub-pixel centroids'}"
-            f", noise {self.noise_px:g} px)")
+            f"{self.pixels} px sensors ({_SENSOR_WORDS[self.sensor]}, noise {self.noise_px:g} px)")
         return ", ".join([("neural gas" if self.input_map == "gas" else "Kohonen lattice"), cams,
                           "fast re-learning" if self.relearn else "no fast re-learning"])
 

@@ -20,7 +20,7 @@ if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
 from app import App
 from app.__main__ import custom_robot, main, parse_args
 from app.server import startup_warning
-from app.session import Session
+from app.session import SENSOR_KINDS, Options, Session
 from vmc.persistence import save_learner
 
 SLIDER_URDF = ROOT / "examples" / "slider.urdf"
@@ -260,6 +260,20 @@ def test_options_shape_the_next_network(app):
         panel.input_map.value = "Kohonen lattice (book)"
         click(panel.reset_button)
     assert session.learner.config.sensors is None and session.learner.config.input_map == "lattice"
+
+
+@pytest.mark.parametrize("kind", SENSOR_KINDS)
+def test_the_options_of_a_configuration_are_the_ones_it_was_built_with(kind):
+    """What a loaded map shows in the panel, and what Reset then builds: every sensor kind."""
+    from vmc import Config
+
+    options = Options(sensor=kind, pixels=300, noise_px=0.2, relearn=True, input_map="gas")
+    config = Config(lattice_shape=(3, 4, 2)).replace(**options.changes())
+    expected = options if kind != "ideal" else Options(relearn=True, input_map="gas")
+    assert Options.of(config) == expected
+    assert (config.sensors is None) == (kind == "ideal")
+    if kind != "ideal":
+        assert config.sensors[0].mode == kind and "300 px sensors" in options.describe()
 
 
 # --- GUI value checks ----------------------------------------------------------------------------
