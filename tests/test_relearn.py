@@ -74,12 +74,12 @@ def test_the_catch_up_ring_keeps_the_last_steps_increments_in_order():
     for _ in range(8):
         learner.step(1)
         seen.append((learner.last.winner.copy(), learner.last.u.copy(), learner.last.theta_gross.copy()))
-    n = len(r.past_winner)
+    n = r.past_winner.shape[1]
     assert n == 5 and r.past_count == 8  # window // 2 steps
     for j, (winner, u, theta) in enumerate(seen[-n:]):
         i = (r.past_count - n + j) % n
-        assert np.array_equal(r.past_winner[i], winner)
-        assert np.array_equal(r.past_u[i], u) and np.array_equal(r.past_theta[i], theta)
+        assert np.array_equal(r.past_winner[:, i], winner)
+        assert np.array_equal(r.past_u[:, i], u) and np.array_equal(r.past_theta[:, i], theta)
 
 
 def test_catch_up_passes_on_the_steps_before_the_alarm_and_nothing_else():
@@ -106,7 +106,7 @@ def test_catch_up_passes_on_the_steps_before_the_alarm_and_nothing_else():
     # The extra increments spread from the earlier steps' winners, falling off with distance
     # (measured: median 0.42 rad in the nearest third of the nodes, 0.23 in the farthest).
     w, m = without.w[k], without.metric[k]
-    d = np.sqrt(np.einsum("rnj,rnj,j->rn", w[:, None] - w[r.past_winner[:, k]][None], w[:, None] - w[r.past_winner[:, k]][None], m))
+    d = np.sqrt(np.einsum("rnj,rnj,j->rn", w[:, None] - w[r.past_winner[k]][None], w[:, None] - w[r.past_winner[k]][None], m))
     near = d.min(axis=1)
     rho = r.config.radius * r.spacing[k]
     assert moved[k][near < 0.5 * rho].min() > 0

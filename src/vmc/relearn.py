@@ -174,15 +174,15 @@ class ReLearner:
         self.epi_recent: list[np.ndarray] = [np.zeros(0) for _ in range(K)]
         self.epi_ratio = np.full(K, np.nan)
         self.verdict = np.zeros(K, dtype=np.int8)  # 1 camera, -1 arm, 0 undecided (regression κ)
-        # For `catch_up`: the last window // 2 steps' winners, increments and gross moves, a ring
-        # over the steps (L: the arm's joints).
+        # For `catch_up`: the last window // 2 steps' winners, increments and gross moves, per
+        # network a ring over the steps (L: the arm's joints).
         n = max(config.window // 2, 1)
-        self.past_winner = np.zeros((n, K), dtype=np.int64)
-        self.past_d_theta = np.zeros((n, K, L))
-        self.past_d_A = np.zeros((n, K, L, 4))
-        self.past_u = np.zeros((n, K, 4))
-        self.past_v = np.zeros((n, K, 4))
-        self.past_theta = np.zeros((n, K, L))
+        self.past_winner = np.zeros((K, n), dtype=np.int64)
+        self.past_d_theta = np.zeros((K, n, L))
+        self.past_d_A = np.zeros((K, n, L, 4))
+        self.past_u = np.zeros((K, n, 4))
+        self.past_v = np.zeros((K, n, 4))
+        self.past_theta = np.zeros((K, n, L))
         self.past_count = 0
 
     # --- detection ----------------------------------------------------------------------------
@@ -249,11 +249,11 @@ class ReLearner:
             if self.since[k] == t and c.catch_up:
                 # The steps between the change and the alarm, oldest first, as if the response
                 # had started at the change.
-                n = len(self.past_winner)
+                n = self.past_winner.shape[1]
                 for j in range(min(self.past_count, n), 0, -1):
                     i = (self.past_count - j) % n
-                    self._transfer(learner, k, t, int(self.past_winner[i, k]), self.past_d_theta[i, k],
-                                   self.past_d_A[i, k], self.past_u[i, k], self.past_v[i, k], self.past_theta[i, k])
+                    self._transfer(learner, k, t, int(self.past_winner[k, i]), self.past_d_theta[k, i],
+                                   self.past_d_A[k, i], self.past_u[k, i], self.past_v[k, i], self.past_theta[k, i])
             self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k],
                            move.u[k], move.v_gross[k], move.theta_gross[k])
         if c.catch_up:
@@ -261,13 +261,13 @@ class ReLearner:
 
     def _remember(self, move, d_theta: np.ndarray, d_A: np.ndarray) -> None:
         """Keep this step's winners, increments and gross moves in the ring of the last steps."""
-        i = self.past_count % len(self.past_winner)
-        self.past_winner[i] = move.winner
-        self.past_d_theta[i] = d_theta
-        self.past_d_A[i] = d_A
-        self.past_u[i] = move.u
-        self.past_v[i] = move.v_gross
-        self.past_theta[i] = move.theta_gross
+        i = self.past_count % self.past_winner.shape[1]
+        self.past_winner[:, i] = move.winner
+        self.past_d_theta[:, i] = d_theta
+        self.past_d_A[:, i] = d_A
+        self.past_u[:, i] = move.u
+        self.past_v[:, i] = move.v_gross
+        self.past_theta[:, i] = move.theta_gross
         self.past_count += 1
 
     # --- camera or arm? the epipolar test --------------------------------------------------------
