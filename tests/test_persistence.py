@@ -360,6 +360,33 @@ def test_a_map_from_before_the_catch_up_ring_still_loads(tmp_path):
     assert not loaded.relearn.past_winner.any() and loaded.relearn.past_theta.shape == learner.relearn.past_theta.shape
 
 
+@pytest.mark.parametrize("config", [
+    Config(arm="arm3", seeds=(4, 5, 6), relearn=RelearnConfig()),
+    Config(arm="arm5", seeds=(2, 3), lattice_shape=(3, 4, 2)),  # the learned null space's helper state
+    Config(arm="arm3", seeds=(0, 1), input_map="gas", lattice_shape=(30, 1, 1)),
+], ids=["arm3-relearn", "arm5", "neural-gas"])
+def test_one_network_of_a_map_goes_on_as_it_would_have_in_the_whole(tmp_path, config):
+    whole = Learner(config)
+    whole.step(1200 if config.relearn is not None else 200)
+    if whole.relearn is not None:
+        whole.extend_last_segment(0.3)  # an alarm in every network, and a response under way
+        whole.step(40)
+        assert len(whole.relearn.alarms) == whole.K
+    path = save_learner(whole, tmp_path / "whole")
+    k = whole.K - 1
+    one = load_learner(path, network=k)
+    assert one.K == 1 and one.config.seeds == (config.seeds[k],) and one.t == whole.t
+    if one.relearn is not None:
+        assert [t for _, t in one.relearn.alarms] == [t for j, t in whole.relearn.alarms if j == k]
+    whole.step(150)
+    one.step(150)
+    for name in ("w", "theta", "A", "metric", "guard_count"):
+        np.testing.assert_array_equal(getattr(one, name)[0], getattr(whole, name)[k], err_msg=name)
+    np.testing.assert_array_equal(positioning_error(one, 200), positioning_error(whole, 200)[k:k + 1])
+    with pytest.raises(MapFileError, match=f"holds {whole.K} networks .*there is no network {whole.K}"):
+        load_learner(path, network=whole.K)
+
+
 def test_a_map_in_memory_with_nan_loads_only_when_allowed():
     learner = Learner(Config(arm="arm3", seeds=(0,)))
     learner.A[0, 0] = np.nan  # not yet found diverged: a copy for the learner process to find out

@@ -388,8 +388,13 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> tuple[dict, 
     return header, urdf, arrays
 
 
-def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False) -> Learner:
+def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False,
+                 network: int | None = None) -> Learner:
     """A new Learner, exactly as saved (state, step count, generators, arm extension, cameras).
+
+    `network`: keep only that network of a map of several (one per seed): a learner of one
+    network that goes on exactly as that network would have in the whole (with ideal cameras;
+    noisy sensors draw from one generator for all networks, so their noise then differs).
 
     Raises MapFileError (one line) if the file is missing, truncated, corrupted, foreign, from a
     newer vmc, or inconsistent; nothing outside the new learner is changed in any case. With
@@ -439,6 +444,12 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         if value.shape != shape or value.dtype.kind not in "fiu":
             raise MapFileError(f"{path} is corrupted ({name} is {value.dtype}{list(value.shape)}, "
                                f"expected {list(shape)} numbers)")
+    if network is not None:
+        if isinstance(network, bool) or not isinstance(network, (int, np.integer)) or not 0 <= network < K:
+            raise MapFileError(f"{path} holds {K} network{'s' if K != 1 else ''} (0..{K - 1}); there is no network {network!r}")
+        network = int(network)
+        config = config.replace(seeds=(config.seeds[network],))
+        train_rngs, eval_rngs = [train_rngs[network]], [eval_rngs[network]]
     healthy = state["diverged_at"] < 0
     for name in ("w", "theta", "A", "metric"):
         if not allow_nonfinite and not np.all(np.isfinite(state[name][healthy])):
@@ -458,6 +469,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
 
     # Check every saved item against the fresh learner before changing anything.
     fresh_arrays, fresh_values = learner_state(learner)
+    if network is not None:
+        state, values = _one_network(state, values, fresh_arrays, fresh_values, K, network)
     unknown = sorted(set(state) - set(fresh_arrays) - set(fresh_values)
                      | set(values) - set(fresh_values) - set(fresh_arrays))
     unknown = [n for n in unknown if not _settable(learner, n)]
@@ -494,6 +507,30 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         except (TypeError, ValueError) as exc:
             raise MapFileError(f"{path} is corrupted (arm extension {extension!r}: {_first_line(exc)})") from None
     return learner
+
+
+def _one_network(state: dict, values: dict, fresh_arrays: dict, fresh_values: dict, K: int, k: int):
+    """The saved state of network k alone, shaped like a fresh one-network learner's.
+
+    Arrays with the network axis first (K, ...) are cut to (1, ...); lists with one entry per
+    network (e.g. generators of a helper) to [entry k]; a list of alarms (network, step) keeps
+    network k's, renumbered 0; a helper's network count becomes 1.
+    """
+    state = dict(state)
+    for name, value in state.items():
+        fresh = fresh_arrays.get(name)
+        if fresh is not None and value.ndim and value.shape[0] == K and fresh.shape == (1,) + value.shape[1:]:
+            state[name] = value[k:k + 1]
+    values = dict(values)
+    for name, value in values.items():
+        fresh = fresh_values.get(name)
+        if name.endswith(".alarms") and isinstance(value, list):
+            values[name] = [(0, step) for j, step in value if j == k]
+        elif name.endswith(".K") and value == K:
+            values[name] = 1
+        elif isinstance(value, list) and len(value) == K and isinstance(fresh, list) and len(fresh) == 1:
+            values[name] = [value[k]]
+    return state, values
 
 
 def _settable(learner: Learner, name: str) -> bool:
