@@ -172,7 +172,6 @@ class Snapshot:
     cameras_moved: bool = False
     robots: tuple = ROBOTS
     options: Options = Options()
-    networks: int = 1  # a loaded map may hold several (one per seed); network 0 is shown
     network: str = ""  # describe_config of the network shown
 
 
@@ -347,14 +346,17 @@ class Session:
 
     def load_map(self, path: str | os.PathLike) -> Learner:
         """Replace the network by the one saved at `path`; MapFileError (one line) changes nothing."""
-        learner = load_learner(path)  # slow part (about 0.3 s), outside the lock
+        # The app shows and trains one network: of a map of several (one per seed, e.g. from
+        # `vmc curve --save-final`), the first, going on exactly as it would have in the whole.
+        total = _networks_in(path)
+        learner = load_learner(path, network=0)  # slow part (about 0.3 s), outside the lock
         seed = int(learner.config.seeds[0])
         with self._exclusive():
             robot = self._robot_for(learner.config)
             self._schedules = learner.config.schedules
             self._install(learner, robot, seed)
             self._message = f"loaded map {Path(path).name}: step {learner.t}, {robot}, seed {seed}" + (
-                f" ({learner.K} networks, showing the first)" if learner.K > 1 else "")
+                f" (the first of its {total} networks)" if total > 1 else "")
         return learner
 
     def _robot_for(self, config: Config) -> str:
@@ -571,7 +573,7 @@ class Session:
                 path=path, path_targets=path_targets,
                 cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
                 input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
-                robots=tuple(self._robots), options=self._options, networks=int(lrn.K),
+                robots=tuple(self._robots), options=self._options,
                 network=self._network,
             )
 
@@ -723,6 +725,19 @@ class Session:
             return None
         return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
                      r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
+
+
+def _networks_in(path) -> int:
+    """How many networks the map file at `path` holds, from its header alone (1 if unreadable:
+    loading it then says what is wrong)."""
+    import json
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            header = json.loads(str(npz["header"]))
+        return max(1, len(header["train_rngs"]))
+    except Exception:  # noqa: BLE001 - any unreadable file: load_learner gives the one-line reason
+        return 1
 
 
 def alarm_text(relearn, k: int, step: int) -> str:

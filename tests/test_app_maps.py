@@ -174,6 +174,27 @@ def test_a_map_of_another_scene_rebuilds_the_scene(app, sandbox):
     assert app.scene.world_key[2] == (7, 12, 4) and session.seed == 4
 
 
+def test_a_map_of_several_networks_loads_its_first_alone(app, sandbox):
+    """A map of 3 networks (vmc curve --save-final with 3 seeds): the app trains network 0 only,
+    as it would have gone on in the whole, and says so."""
+    from vmc import Config, Learner
+
+    panel, session = app.panel, app.session
+    panel.robot.value = "arm3"
+    whole = Learner(Config(arm=session.learner.config.arm, seeds=(7, 8, 9)))
+    whole.step(150)
+    (sandbox / "maps").mkdir(exist_ok=True)
+    save_learner(whole, sandbox / "maps" / "three.npz")
+    panel.map_name.value = "three.npz"
+    click(panel.load_button)
+    assert panel.error == ""
+    assert session.learner.K == 1 and session.seed == 7 and session.learner.t == 150
+    assert "the first of its 3 networks" in session.snapshot().message
+    session.step(20)
+    whole.step(20)
+    np.testing.assert_array_equal(session.learner.theta[0], whole.theta[0])
+
+
 # --- camera nudges -------------------------------------------------------------------------------
 
 
