@@ -49,7 +49,7 @@ def test_relearn_options_are_checked():
     for kwargs in ({"factor": 1.0}, {"window": 0}, {"strength": 1.5}, {"radius": -1}, {"warmup": 1.5},
                    {"a_strength": 2}, {"w_strength": -0.1}, {"follow": 1.5}, {"follow": -1}, {"follow_radius": 0},
                    {"epipolar": "yes"}, {"epipolar_arm": 0.5}, {"epipolar_camera": 1.5}, {"catch_up": 1},
-                   {"respond": "no"}):
+                   {"respond": "no"}, {"a_transfer": "jacobian"}):
         with pytest.raises(ConfigError) as err:
             RelearnConfig(**kwargs)
         assert "\n" not in str(err.value)
@@ -113,6 +113,60 @@ def test_catch_up_passes_on_the_steps_before_the_alarm_and_nothing_else():
     order = np.argsort(near)
     third = len(order) // 3
     assert np.median(moved[k][order[:third]]) > 1.4 * np.median(moved[k][order[-third:]])
+
+
+@pytest.mark.parametrize("a_transfer", ["relative", "increment"])
+def test_the_winners_change_of_A_reaches_the_other_nodes(a_transfer):
+    """relative: node r gets c_r R A_r with R = ΔA pinv(A_s), the winner's change as a map of joint
+    space; increment: c_r ΔA. c_r > 0 falls with the distance from the winner; the winner gets none."""
+    learner = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0,),
+                             relearn=RelearnConfig(w_strength=0, follow=0, a_transfer=a_transfer)))
+    learner.step(50)
+    r, s = learner.relearn, 5
+    r.since[0], r.spacing[0] = learner.t, node_spacing(learner.w[0], learner.metric[0])
+    A0 = learner.A[0].copy()
+    R = 0.01 * np.random.default_rng(1).normal(size=(3, 3))
+    d_A = R @ A0[s]  # within the row space of A_s
+    r._transfer(learner, 0, learner.t, s, np.zeros(3), d_A, learner.w[0, s], learner.w[0, s], learner.theta[0, s])
+    change = learner.A[0] - A0
+    assert np.all(change[s] == 0)
+    shape = np.einsum("lm,nmj->nlj", R, A0) if a_transfer == "relative" else np.broadcast_to(d_A, A0.shape)
+    others = np.arange(len(A0)) != s
+    c = np.einsum("nlj,nlj->n", change, shape)[others] / np.einsum("nlj,nlj->n", shape, shape)[others]
+    np.testing.assert_allclose(change[others], c[:, None, None] * shape[others], atol=1e-12)
+    d = np.sqrt(np.einsum("nj,nj,j->n", learner.w[0] - learner.w[0, s], learner.w[0] - learner.w[0, s], learner.metric[0]))[others]
+    assert np.all(c > 0) and np.all(np.diff(c[np.argsort(d)]) <= 1e-15)
+
+
+def test_the_relative_change_of_A_stays_the_size_of_the_winners_for_a_redundant_arm(monkeypatch):
+    """The 5-joint arm's A_r (5 × 4) have a 4th singular value near zero (images of 3-D points span
+    3 dimensions), and it differs from node to node by orders of magnitude; R = ΔA pinv(A_s)
+    leaves it out, or a winner with the smallest would change the others hugely."""
+    import vmc.relearn as relearn_module
+
+    learner = Learner(Config(arm="arm5", lattice_shape=(3, 4, 2), seeds=(0,), relearn=RelearnConfig(w_strength=0, follow=0)))
+    learner.step(300)
+    sv = np.linalg.svd(learner.A[0], compute_uv=False)
+    assert np.median(sv[:, -1] / sv[:, 0]) < 1e-3  # the premise
+    r = learner.relearn
+    s = int(np.argmin(sv[:, -1]))  # the winner whose 4th singular value is the smallest
+    r.spacing[0] = node_spacing(learner.w[0], learner.metric[0])
+    # A rank-one change as step 7 makes it, from an image move Δv mostly along the images' own
+    # directions, 5 % off them (a real move's curvature): along the image direction A_s nearly ignores.
+    Vt = np.linalg.svd(learner.A[0, s])[2]
+    dv = 0.01 * (Vt[0] + 0.05 * Vt[-1])
+    d_A = np.outer(np.full(5, 0.01), dv) / (dv @ dv)
+
+    def largest_change(rcond):
+        monkeypatch.setattr(relearn_module, "_RCOND", rcond)
+        probe = load_learner("copy", map_bytes(learner))
+        probe.relearn.since[0] = probe.t
+        before = probe.A[0].copy()
+        probe.relearn._transfer(probe, 0, probe.t, s, np.zeros(5), d_A, probe.w[0, s], probe.w[0, s], probe.theta[0, s])
+        return np.abs(probe.A[0] - before).max()
+
+    assert largest_change(relearn_module._RCOND) < 5 * np.abs(d_A).max()  # measured 0.24 times
+    assert largest_change(1e-15) > 20 * np.abs(d_A).max()  # the plain pseudo-inverse: measured 73 times
 
 
 def test_node_spacing_of_a_regular_grid():

@@ -14,10 +14,14 @@ magnitude). Nothing but u and v_i — what the learner already sees — enters. 
 recover. A change of the world is smooth across the work space, so the correction the winner
 learns, Δθ = θ* - θ_s and ΔA = A* - A_s, is nearly the one its neighbours need. For `duration`
 steps after an alarm, every node r ≠ s also receives that increment,
-    θ_r += g_r Δθ,   A_r += a g_r ΔA,   w_r += b g_r (u - w_s),
+    θ_r += g_r Δθ,   A_r += a g_r R A_r,   w_r += b g_r (u - w_s),
     g_r = γ(τ) exp(-|w_r - w_s|² / 2ρ(τ)²)   (camera-space metric),
 with γ falling linearly from `strength` to 0 and ρ shrinking from `radius` to `radius_final`
-typical node spacings, as σ does in the book's schedules. The w term lets the input map follow an
+typical node spacings, as σ does in the book's schedules. R = ΔA pinv(A_s) is the winner's
+change as a linear map of joint space (A_s + ΔA = (I + R) A_s): each node's own inverse Jacobian
+changes by the same map rather than by the same matrix, so nodes whose A_r differ from A_s (far
+away, or near the base's singularity) change in proportion (`a_transfer`; "increment": ΔA
+itself, measured 1.48x against 1.30x 300 steps after the extension). The w term lets the input map follow an
 image that moved (a shifted camera): averaged over targets, u - w_s is how far the image of the
 winner's cell moved. Unlike re-raising σ' (which pulls neighbours towards the winner's own θ*
 and blurs the map; measured: 0.0033 after 300 steps against 0.0015), the increment keeps each
@@ -83,6 +87,12 @@ def _positive(name, value, integer=False, minimum=None):
     return int(value) if integer else float(value)
 
 
+# How the winner's ΔA reaches node r: as the same linear map of joint space applied to r's own
+# A_r ("relative"), or as the same ΔA ("increment").
+A_TRANSFERS = ("relative", "increment")
+_RCOND = 0.01  # singular values of A_s below this fraction of the largest are left out of R
+
+
 @dataclasses.dataclass(frozen=True)
 class RelearnConfig:
     """Change detection and the fast re-learning response (see the module docstring).
@@ -100,6 +110,8 @@ class RelearnConfig:
     otherwise, or with `epipolar=False`, the regression gives κ.
     `catch_up`: the alarm comes about window / 2 steps after the change; at the alarm, the
     increments of those steps are passed on too, so the response starts from the change.
+    `a_transfer`: ΔA reaches node r as the same relative change of its own A_r, R A_r with
+    R = ΔA pinv(A_s) ("relative"), or unchanged ("increment").
     `respond=False` only detects (and records alarms); the book's rule is then untouched.
     """
 
@@ -119,6 +131,7 @@ class RelearnConfig:
     epipolar_arm: float = 2.0
     epipolar_camera: float = 4.0
     catch_up: bool = True
+    a_transfer: str = "relative"
     respond: bool = True
 
     def __post_init__(self):
@@ -131,6 +144,8 @@ class RelearnConfig:
         object.__setattr__(self, "w_strength", _positive("w_strength", self.w_strength, minimum=0))
         object.__setattr__(self, "follow", _positive("follow", self.follow, minimum=0))
         object.__setattr__(self, "follow_radius", _positive("follow_radius", self.follow_radius))
+        if self.a_transfer not in A_TRANSFERS:
+            _fail(f"relearn a_transfer must be one of {list(A_TRANSFERS)}, got {self.a_transfer!r}")
         for name in ("epipolar", "catch_up", "respond"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 _fail(f"relearn {name} must be True or False, got {getattr(self, name)!r}")
@@ -328,6 +343,9 @@ class ReLearner:
         if not (np.all(np.isfinite(d_theta)) and np.all(np.isfinite(d_A)) and np.all(np.isfinite(u))
                 and np.all(np.isfinite(v_gross))):
             return
+        if not np.all(np.isfinite(learner.A[k, s])):
+            return
+        pinv_s = np.linalg.pinv(learner.A[k, s])  # (4, L): the image Jacobian A_s inverts
         tau = t - self.since[k]
         frac = tau / c.duration
         fall = 1.0 - frac
@@ -337,7 +355,7 @@ class ReLearner:
         if c.follow > 0:
             # Where the cameras now see the winner's own pose θ_s: from the gross move, seen at
             # v_i for θ_i, and the image Jacobian that A_s inverts (pinv A_s).
-            seen_s = v_gross + np.linalg.pinv(learner.A[k, s]) @ (learner.theta[k, s] - theta_gross)
+            seen_s = v_gross + pinv_s @ (learner.theta[k, s] - theta_gross)
             moved = seen_s - w[s]
             # Did the targets' images move with it? The winners' offsets u - w_s average to ~0
             # while the map fits the images; after a camera shift they average to the same
@@ -359,7 +377,17 @@ class ReLearner:
         if kappa < 1:
             learner.theta[k] += ((1.0 - kappa) * g)[:, None] * d_theta[None, :]
         if c.a_strength > 0:
-            learner.A[k] += (c.a_strength * g)[:, None, None] * d_A[None]
+            A = learner.A[k]
+            if c.a_transfer == "relative":
+                # The winner's change as a linear map of joint space: A_s + ΔA = (I + R) A_s with
+                # R = ΔA pinv(A_s) (ΔA within the row space of A_s); each node's own inverse
+                # Jacobian gets the same map, R A_r. For a change ΔJ of the image Jacobian,
+                # R ≈ -A_s ΔJ: nodes whose A_r differ (e.g. near the base) change in proportion.
+                # (A redundant arm's A_s, L × 4 with L > 4, has a 4th singular value near zero:
+                # images of 3-D points span 3 dimensions. It is left out of R.)
+                R = d_A @ np.linalg.pinv(learner.A[k, s], rcond=_RCOND)
+                d_A = np.einsum("lm,nmj->nlj", R, A)
+            A += (c.a_strength * g)[:, None, None] * d_A
         if c.w_strength > 0:
             # The input map follows a shifted image: the winner's offset u - w_s, averaged over
             # many targets, is how far the image of its cell has moved.
