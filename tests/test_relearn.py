@@ -265,9 +265,9 @@ def test_fast_relearning_after_the_extension_8_seeds():
         learner.step(2700)
         result[name] = (pre, at300, np.median(positioning_error(learner, EVAL_TARGETS)[:, 1]))
     pre, at300, final = result["relearn"]
-    assert at300 < 1.6 * pre  # measured 1.49x; 1.50x in expectation (1.58x without catch-up), docs/beyond-the-book.md
-    assert at300 < 0.35 * result["book"][1]  # measured 0.25
-    assert final <= 1.05 * result["book"][2]  # no loss of final accuracy (measured 0.89)
+    assert at300 < 1.45 * pre  # measured 1.31x (1.32x in expectation; 1.58x before catch-up and the relative ΔA)
+    assert at300 < 0.3 * result["book"][1]  # measured 0.22
+    assert final < 0.95 * result["book"][2]  # no loss of final accuracy: lower (measured 0.82)
 
 
 @pytest.mark.slow
@@ -281,7 +281,7 @@ def test_fast_relearning_after_a_camera_shift_8_seeds():
     at300 = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
     assert sorted(k for k, _ in learner.relearn.alarms) == list(range(8))
     assert np.all(learner.relearn.kappa == 1)
-    assert at300 < 1.55 * pre  # measured 1.42x with these seeds and targets (1.38x in docs/beyond-the-book.md)
+    assert at300 < 1.45 * pre  # measured 1.34x with these seeds and targets (1.33x in docs/beyond-the-book.md)
 
 
 @pytest.mark.slow
