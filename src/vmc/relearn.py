@@ -21,8 +21,8 @@ typical node spacings, as σ does in the book's schedules. R = ΔA pinv(A_s) is 
 change as a linear map of joint space (A_s + ΔA = (I + R) A_s): each node's own inverse Jacobian
 changes by the same map rather than by the same matrix, so nodes whose A_r differ from A_s (far
 away, or near the base's singularity) change in proportion (`a_transfer`; "increment": ΔA
-itself, measured 1.48x against 1.30x 300 steps after the extension). The w term lets the input map follow an
-image that moved (a shifted camera): averaged over targets, u - w_s is how far the image of the
+itself, measured 1.48x against 1.30x 300 steps after the extension). The w term lets the input
+map follow an image that moved (a shifted camera): averaged over targets, u - w_s is how far the image of the
 winner's cell moved. Unlike re-raising σ' (which pulls neighbours towards the winner's own θ*
 and blurs the map; measured: 0.0033 after 300 steps against 0.0015), the increment keeps each
 node's own place on the map. The alarm comes about window / 2 steps after the change; at the
@@ -268,7 +268,8 @@ class ReLearner:
                 for j in range(min(self.past_count, n), 0, -1):
                     i = (self.past_count - j) % n
                     self._transfer(learner, k, t, int(self.past_winner[k, i]), self.past_d_theta[k, i],
-                                   self.past_d_A[k, i], self.past_u[k, i], self.past_v[k, i], self.past_theta[k, i])
+                                   self.past_d_A[k, i], self.past_u[k, i], self.past_v[k, i],
+                                   self.past_theta[k, i])
             self._transfer(learner, k, t, int(move.winner[k]), d_theta[k], d_A[k],
                            move.u[k], move.v_gross[k], move.theta_gross[k])
         if c.catch_up:
@@ -345,7 +346,6 @@ class ReLearner:
             return
         if not np.all(np.isfinite(learner.A[k, s])):
             return
-        pinv_s = np.linalg.pinv(learner.A[k, s])  # (4, L): the image Jacobian A_s inverts
         tau = t - self.since[k]
         frac = tau / c.duration
         fall = 1.0 - frac
@@ -355,7 +355,7 @@ class ReLearner:
         if c.follow > 0:
             # Where the cameras now see the winner's own pose θ_s: from the gross move, seen at
             # v_i for θ_i, and the image Jacobian that A_s inverts (pinv A_s).
-            seen_s = v_gross + pinv_s @ (learner.theta[k, s] - theta_gross)
+            seen_s = v_gross + np.linalg.pinv(learner.A[k, s]) @ (learner.theta[k, s] - theta_gross)
             moved = seen_s - w[s]
             # Did the targets' images move with it? The winners' offsets u - w_s average to ~0
             # while the map fits the images; after a camera shift they average to the same
@@ -380,7 +380,7 @@ class ReLearner:
             A = learner.A[k]
             if c.a_transfer == "relative":
                 # The winner's change as a linear map of joint space: A_s + ΔA = (I + R) A_s with
-                # R = ΔA pinv(A_s) (ΔA within the row space of A_s); each node's own inverse
+                # R = ΔA pinv(A_s) (the part of ΔA in the row space of A_s); each node's own inverse
                 # Jacobian gets the same map, R A_r. For a change ΔJ of the image Jacobian,
                 # R ≈ -A_s ΔJ: nodes whose A_r differ (e.g. near the base) change in proportion.
                 # (A redundant arm's A_s, L × 4 with L > 4, has a 4th singular value near zero:
