@@ -11,3 +11,8 @@ def wait_until(condition, timeout: float = 10.0, poll: float = 0.05) -> bool:
             return True
         time.sleep(poll)
     return condition()
+
+
+def click(button) -> None:
+    """Press a viser GUI button from the server side, as a browser's click does."""
+    button.value = True

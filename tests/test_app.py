@@ -23,11 +23,7 @@ from app.__main__ import parse_args
 from app.scene import box_edges
 from app.session import Session
 from vmc import Config, Learner
-from helpers import wait_until
-
-
-def click(button) -> None:
-    button.value = True
+from helpers import click, wait_until
 
 
 def wait_for(condition, timeout: float = 5.0) -> bool:

@@ -22,14 +22,20 @@ from app.__main__ import custom_robot, main, parse_args
 from app.server import startup_warning
 from app.session import SENSOR_KINDS, Options, Session
 from vmc.persistence import save_learner
+from helpers import click
 
 SLIDER_URDF = ROOT / "examples" / "slider.urdf"
 SLIDER_TOML = ROOT / "examples" / "slider.toml"
 TARGETS = np.array([[0.3, 0.1, 0.1], [0.2, -0.2, 0.05], [0.45, 0.3, 0.2]])
 
 
-def click(button) -> None:
-    button.value = True
+def load_through_the_panel(panel, sandbox: Path, learner, file: str) -> None:
+    """Save `learner` as `file` in the app's maps folder and load it with the panel's Load button."""
+    (sandbox / "maps").mkdir(exist_ok=True)
+    save_learner(learner, sandbox / "maps" / file)
+    panel.map_name.value = file
+    click(panel.load_button)
+    assert panel.error == ""
 
 
 def files_under(folder: Path) -> set[str]:
@@ -154,11 +160,7 @@ def test_a_map_of_another_scene_rebuilds_the_scene(app, sandbox):
     name, config = slider_robot()
     other = Learner(config.replace(lattice_shape=(5, 6, 3), seeds=(4,)))
     other.step(100)
-    (sandbox / "maps").mkdir(exist_ok=True)
-    save_learner(other, sandbox / "maps" / "slider-small.npz")
-    panel.map_name.value = "slider-small.npz"
-    click(panel.load_button)
-    assert panel.error == ""
+    load_through_the_panel(panel, sandbox, other, "slider-small.npz")
     assert session.robot == name and session.seed == 4 and session.learner.L == other.L
     app.push()
     assert app.scene.world_key == (other.world.cameras, config.workspace, (5, 6, 3), "lattice")
@@ -183,11 +185,7 @@ def test_a_map_of_several_networks_loads_its_first_alone(app, sandbox):
     panel.robot.value = "arm3"
     whole = Learner(Config(arm=session.learner.config.arm, seeds=(7, 8, 9)))
     whole.step(150)
-    (sandbox / "maps").mkdir(exist_ok=True)
-    save_learner(whole, sandbox / "maps" / "three.npz")
-    panel.map_name.value = "three.npz"
-    click(panel.load_button)
-    assert panel.error == ""
+    load_through_the_panel(panel, sandbox, whole, "three.npz")
     assert session.learner.K == 1 and session.seed == 7 and session.learner.t == 150
     assert "the first of its 3 networks" in session.snapshot().message
     session.step(20)
