@@ -32,7 +32,7 @@ import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 from vmc.paths import smoothness, trace_diagonal
-from vmc.persistence import live_state, load_learner, map_bytes, save_learner, set_live_state
+from vmc.persistence import live_state, load_learner, map_bytes, map_networks, save_learner, set_live_state
 
 from .history import ErrorHistory
 
@@ -348,8 +348,8 @@ class Session:
         """Replace the network by the one saved at `path`; MapFileError (one line) changes nothing."""
         # The app shows and trains one network: of a map of several (one per seed, e.g. from
         # `vmc curve --save-final`), the first, going on exactly as it would have in the whole.
-        total = _networks_in(path)
         learner = load_learner(path, network=0)  # slow part (about 0.3 s), outside the lock
+        total = map_networks(path)
         seed = int(learner.config.seeds[0])
         with self._exclusive():
             robot = self._robot_for(learner.config)
@@ -725,19 +725,6 @@ class Session:
             return None
         return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
                      r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
-
-
-def _networks_in(path) -> int:
-    """How many networks the map file at `path` holds, from its header alone (1 if unreadable:
-    loading it then says what is wrong)."""
-    import json
-
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            header = json.loads(str(npz["header"]))
-        return max(1, len(header["train_rngs"]))
-    except Exception:  # noqa: BLE001 - any unreadable file: load_learner gives the one-line reason
-        return 1
 
 
 def alarm_text(relearn, k: int, step: int) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, Learner, Schedules, positioning_error, robot_path
-from vmc.persistence import (FORMAT_VERSION, MapFileError, list_maps, live_state, load_learner, map_bytes,
+from vmc.persistence import (FORMAT_VERSION, MapFileError, list_maps, live_state, load_learner, map_bytes, map_networks,
                              safe_map_path, save_learner, set_live_state)
 from vmc.relearn import RelearnConfig
 from vmc.sensors import SensorModel
@@ -373,6 +373,7 @@ def test_one_network_of_a_map_goes_on_as_it_would_have_in_the_whole(tmp_path, co
         whole.step(40)
         assert len(whole.relearn.alarms) == whole.K
     path = save_learner(whole, tmp_path / "whole")
+    assert map_networks(path) == whole.K
     k = whole.K - 1
     one = load_learner(path, network=k)
     assert one.K == 1 and one.config.seeds == (config.seeds[k],) and one.t == whole.t

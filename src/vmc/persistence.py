@@ -388,6 +388,17 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> tuple[dict, 
     return header, urdf, arrays
 
 
+def map_networks(path: str | os.PathLike) -> int:
+    """How many networks (one per seed) the map at `path` holds, from its header alone (cheap: the
+    arrays are not read). For a map `load_learner` has just read; MapFileError if the header is bad."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            header = json.loads(str(archive["header"]))
+        return len(header["train_rngs"])
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as exc:
+        raise MapFileError(f"{path}: cannot read its header ({_first_line(exc)})") from None
+
+
 def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False,
                  network: int | None = None) -> Learner:
     """A new Learner, exactly as saved (state, step count, generators, arm extension, cameras).
