@@ -2,7 +2,7 @@
 
     python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5] [--seed 0] [--run]
                   [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene]
-                  [--maps DIR] [--view-only]
+                  [--maps DIR] [--view-only] [--no-shadows]
 
 `--urdf` (with `--ee-link`) and/or `--config` add a custom robot to the robot dropdown and start
 with it; `--auto-scene` derives its work space and cameras from its reach. A bad value is one line
@@ -45,6 +45,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                              "the page can name files in it, nothing else")
     parser.add_argument("--view-only", action="store_true",
                         help="visitors only watch: every control is disabled and refused by the server")
+    parser.add_argument("--no-shadows", dest="shadows", action="store_false",
+                        help="start without shadows in the 3-D scene (a browser without a GPU then draws "
+                             "about twice as many frames per second; the panel's Shadows checkbox toggles them)")
     args = parser.parse_args(argv)
     if not 0 <= args.seed <= SEED_MAX:
         parser.error(f"--seed must be in 0..{SEED_MAX}, got {args.seed}")
@@ -106,7 +109,7 @@ def main(argv=None) -> None:
     robots = dict([custom]) if custom else None
     robot = args.robot or (custom[0] if custom else "arm3")
     serve(host=args.host, port=args.port, robot=robot, seed=args.seed, run=args.run, robots=robots,
-          maps_dir=args.maps, view_only=args.view_only)
+          maps_dir=args.maps, view_only=args.view_only, shadows=args.shadows)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,9 @@ class Panel:
     """All GUI elements and their callbacks."""
 
     def __init__(self, server: viser.ViserServer, session: Session, frames, *, maps_dir: str | os.PathLike = "maps",
-                 view_only: bool = False):
+                 view_only: bool = False, shadows: bool = True):
+        """`shadows`: whether the 3-D scene starts with shadows (the "Shadows" checkbox turns them on
+        and off for every page)."""
         self.server, self.session, self.frames = server, session, frames
         self.maps_dir = Path(maps_dir)
         self.view_only = bool(view_only)
@@ -85,6 +87,11 @@ class Panel:
         with gui.add_folder("Camera views"):
             self.show_crosses = self._control(gui.add_checkbox("θ_r crosses + error lines", False))
             self.show_tripods = self._control(gui.add_checkbox("Jacobian tripods", False))
+            self.shadows = self._control(gui.add_checkbox(
+                "Shadows", bool(shadows), hint="Shadows in the 3-D scene. Without a GPU (software WebGL) "
+                "a browser draws about twice as many frames per second without them."))
+            self._set_shadows(bool(shadows))
+            self._on_update(self.shadows, lambda e: self._set_shadows(e.target.value))
             self.pictures = [gui.add_image(np.zeros(picture_size(f)[::-1] + (3,), np.uint8), label=f"camera {i + 1}",
                                            format="jpeg", jpeg_quality=90)
                              for i, f in enumerate(frames)]
@@ -124,6 +131,9 @@ class Panel:
                 return None
             return callback(event)
         return guarded
+
+    def _set_shadows(self, on: bool) -> None:
+        self.server.scene.configure_default_lights(True, cast_shadow=bool(on))
 
     def _on_click(self, handle, callback) -> None:
         handle.on_click(self._guard(callback))

@@ -31,9 +31,10 @@ class App:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0,
                  run: bool = False, push_hz: float = 10.0, environment_map: bool = True, verbose: bool = False,
-                 robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False):
+                 robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False, shadows: bool = True):
         """`robots`: extra robot choices, name -> vmc.Config (a custom URDF); `maps_dir`: the only
-        folder Save and Load touch; `view_only`: every control disabled and refused server-side."""
+        folder Save and Load touch; `view_only`: every control disabled and refused server-side;
+        `shadows`: start with shadows in the 3-D scene (a checkbox in the panel turns them off)."""
         if not push_hz > 0:
             raise ValueError(f"push_hz must be > 0, got {push_hz}")
         sys.setswitchinterval(self.SWITCH_INTERVAL)
@@ -52,7 +53,8 @@ class App:
         self.server.initial_camera.look_at = tuple(centre + scale * (np.array([0.32, 0.08, 0.1]) - book_centre))
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
-        self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only)
+        self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only,
+                           shadows=shadows)
         self.push_hz = push_hz
         self.pushes = 0
         self._last_key = None
@@ -121,13 +123,13 @@ def startup_warning(host: str, view_only: bool, maps_dir: str = "maps") -> str |
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: int = 0, run: bool = False,
-          robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False) -> None:
+          robots: dict | None = None, maps_dir: str = "maps", view_only: bool = False, shadows: bool = True) -> None:
     """Start the app and block until Ctrl-C, then shut down cleanly."""
     warning = startup_warning(host, view_only, maps_dir)
     if warning:
         print(warning, file=sys.stderr, flush=True)
     app = App(host=host, port=port, robot=robot, seed=seed, run=run, robots=robots, maps_dir=maps_dir,
-              view_only=view_only)
+              view_only=view_only, shadows=shadows)
     shown = "localhost" if host in ("127.0.0.1", "0.0.0.0") else host
     mode = "; view-only" if view_only else ""
     print(f"vmc visualiser: http://{shown}:{app.port}  ({robot}, seed {seed}{mode}; Ctrl-C quits)", flush=True)

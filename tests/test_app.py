@@ -215,6 +215,19 @@ def test_views_draw_the_lattice_in_both_cameras(app):
         app.panel.show_tripods.value = False
 
 
+def test_shadows_checkbox_switches_the_scene_lights(app, monkeypatch):
+    sent = []
+    monkeypatch.setattr(app.server.scene, "configure_default_lights",
+                        lambda enabled=True, cast_shadow=True: sent.append((enabled, cast_shadow)))
+    assert app.panel.shadows.value is True  # App's default: shadows on
+    try:
+        app.panel.shadows.value = False
+        app.panel.shadows.value = True
+        assert sent == [(True, False), (True, True)]  # the lights stay on; only their shadows go
+    finally:
+        app.panel.shadows.value = True
+
+
 def test_workspace_wireframe_has_twelve_edges():
     edges = box_edges((0.1, -0.35, 0.0), (0.5, 0.35, 0.23))
     assert edges.shape == (12, 2, 3)
@@ -266,6 +279,7 @@ def test_command_line():
     args = parse_args([])
     assert (args.host, args.port, args.robot, args.seed, args.run) == ("127.0.0.1", 8080, None, 0, False)
     assert (args.maps, args.view_only, args.urdf, args.config, args.auto_scene) == ("maps", False, None, None, False)
+    assert args.shadows is True and parse_args(["--no-shadows"]).shadows is False
     args = parse_args(["--host", "0.0.0.0", "--port", "0", "--robot", "arm5", "--seed", "4", "--run"])
     assert (args.host, args.port, args.robot, args.seed, args.run) == ("0.0.0.0", 0, "arm5", 4, True)
     with pytest.raises(SystemExit):
