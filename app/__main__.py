@@ -47,7 +47,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="visitors only watch: every control is disabled and refused by the server")
     parser.add_argument("--no-shadows", dest="shadows", action="store_false",
                         help="start without shadows in the 3-D scene (a browser without a GPU then draws "
-                             "about twice as many frames per second; the panel's Shadows checkbox toggles them)")
+                             "nearly twice as many frames per second; the panel's Shadows checkbox toggles them)")
     args = parser.parse_args(argv)
     if not 0 <= args.seed <= SEED_MAX:
         parser.error(f"--seed must be in 0..{SEED_MAX}, got {args.seed}")

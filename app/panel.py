@@ -89,7 +89,7 @@ class Panel:
             self.show_tripods = self._control(gui.add_checkbox("Jacobian tripods", False))
             self.shadows = self._control(gui.add_checkbox(
                 "Shadows", bool(shadows), hint="Shadows in the 3-D scene. Without a GPU (software WebGL) "
-                "a browser draws about twice as many frames per second without them."))
+                "a browser draws nearly twice as many frames per second without them."))
             self._set_shadows(bool(shadows))
             self._on_update(self.shadows, lambda e: self._set_shadows(e.target.value))
             self.pictures = [gui.add_image(np.zeros(picture_size(f)[::-1] + (3,), np.uint8), label=f"camera {i + 1}",

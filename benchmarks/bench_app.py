@@ -1,19 +1,23 @@
 """What the live visualiser costs the learner, and how often the browser hears from it.
 
-Prints learning steps per second of the headless learner against the learner inside the running
-app with one headless Chromium connected (training at full speed in the app's learner process,
-the push loop drawing both camera views and the arm), the CPU each part used (learner process,
-the app's own process, the browser's processes), and the rate of scene updates: pushes made by
-the app and WebSocket frames the browser received. Rounds alternate (headless, app, headless,
-app, ...) because other work on the machine moves the numbers; the medians are compared.
+Prints learning steps per second of the headless learner (in a process of its own) against the
+learner inside the running app with one headless Chromium connected (training at full speed in
+the app's learner process, the push loop drawing both camera views and the arm), the CPU each
+part used (learner process, the app's own process, the browser's processes), the rate of scene
+updates (pushes made by the app, WebSocket frames sent, frames the page drew). Each round times
+the headless learner alone, beside a shell busy loop (`while :; do :; done`: what one more busy
+CPU costs the learner here, whatever keeps it busy), the learner in the app, and the headless
+learner beside the app while it draws a network learning at 20 steps/s (the scene moving as at
+full speed, the page open): the same surroundings without the training. The machine's speed
+drifts between rounds, so each slowdown is the median of the rounds' own ratios.
 
     python benchmarks/bench_app.py [--rounds 3] [--seconds 4] [--robot arm3] [--no-browser]
-                                   [--browser-cpus 1]
+                                   [--browser-cpus 1] [--no-shadows] [--push-hz 10]
 
-A headless Chromium renders the page continuously with software WebGL (SwiftShader), which takes
-most of a core for itself; on a small machine it competes with the learner for the CPU, which a
-browser on the user's own computer does not. `--browser-cpus 1` starts it confined to those CPUs
-(`taskset`), as if it had a machine of its own, so that what is left is what the app costs.
+A headless Chromium renders the page with software WebGL (SwiftShader), which takes a core for
+itself while the scene moves; on a small machine it competes with the learner for the CPU, which
+a browser drawing with a GPU does not. `--browser-cpus 1` starts it confined to those CPUs
+(`taskset`), as if it had a machine of its own.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import argparse
 import os
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -78,6 +83,19 @@ class FrameCounter:
         self._cls.send = self._send
 
 
+# Counts the frames the page draws: each frame clears the page's own framebuffer (shadow maps and
+# other render targets are cleared too, but bound to a framebuffer of their own).
+FRAME_COUNTER = """
+window.__frames = 0;
+for (const C of [WebGLRenderingContext, WebGL2RenderingContext]) {
+  const clear = C.prototype.clear;
+  C.prototype.clear = function (mask) {
+    if (this.getParameter(this.FRAMEBUFFER_BINDING) === null) window.__frames++;
+    return clear.call(this, mask);
+  };
+}
+"""
+
 STATUS_OBSERVER = """() => {
   window.__updates = 0;
   const seen = new Set();
@@ -92,16 +110,17 @@ STATUS_OBSERVER = """() => {
 }"""
 
 
-def app_rate(robot: str, seconds: float, browser) -> dict:
+def app_rate(robot: str, seconds: float, browser, shadows: bool = True, push_hz: float = 10.0) -> dict:
     """Train at full speed inside the app (with a browser page open, if given) for `seconds`."""
     from app import App
 
-    app = App(port=0, robot=robot, environment_map=False)
+    app = App(port=0, robot=robot, environment_map=False, shadows=shadows, push_hz=push_hz)
     frames = FrameCounter()
     page = None
     try:
         if browser is not None:
             page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.add_init_script(FRAME_COUNTER)
             page.goto(f"http://127.0.0.1:{app.port}")
             page.get_by_role("button", name="Step").wait_for(timeout=20_000)
             page.evaluate(STATUS_OBSERVER)
@@ -113,6 +132,7 @@ def app_rate(robot: str, seconds: float, browser) -> dict:
         pid = app.session.trainer_pid
         t0, p0, f0 = app.session.learner.t, app.pushes, frames.count
         u0 = page.evaluate("window.__updates") if page else 0
+        d0 = page.evaluate("window.__frames") if page else 0
         c0, l0, b0, start = time.process_time(), cpu_seconds(pid), browser_cpu_seconds(), time.perf_counter()
         time.sleep(seconds)
         elapsed = time.perf_counter() - start
@@ -127,10 +147,17 @@ def app_rate(robot: str, seconds: float, browser) -> dict:
             "pushes": (app.pushes - p0) / elapsed,
             "frames": (frames.count - f0) / elapsed,
             "updates": ((page.evaluate("window.__updates") - u0) / elapsed) if page else float("nan"),
+            "drawn": ((page.evaluate("window.__frames") - d0) / elapsed) if page else float("nan"),
         }
+        # The same surroundings (the page, if any, its scene moving as it just did: the app learning
+        # at 20 steps/s, so that every push changes the scene) beside the headless learner in this
+        # process: what everything but the training costs the learner here.
+        app.session.set_speed(20.0)
+        time.sleep(1.0)
+        b1, s1 = browser_cpu_seconds(), time.perf_counter()
+        result["beside"] = headless_cpu_rate(robot, seconds)[0]
+        result["browser_cores_beside"] = (browser_cpu_seconds() - b1) / (time.perf_counter() - s1)
         app.session.pause()
-        if page is not None:  # the same page left open on the idle app: what the browser alone costs here
-            result["headless_with_browser"] = headless_cpu_rate(robot, seconds)[0]
         return result
     finally:
         frames.close()
@@ -149,6 +176,14 @@ def wait(condition, timeout: float) -> bool:
 
 
 def headless_cpu_rate(robot: str, seconds: float) -> tuple[float, float]:
+    """Steps per wall second and per CPU second of the plain learner in a process of its own (in
+    this one it would share the interpreter with the app's threads)."""
+    out = subprocess.run([sys.executable, __file__, "--headless-only", "--robot", robot, "--seconds", str(seconds)],
+                         capture_output=True, text=True, check=True).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def headless_here(robot: str, seconds: float) -> tuple[float, float]:
     """Steps per wall second and per CPU second of the plain learner in this thread."""
     learner = Learner(Config(arm=robot, seeds=(0,)))
     learner.step(200)
@@ -156,6 +191,17 @@ def headless_cpu_rate(robot: str, seconds: float) -> tuple[float, float]:
     while time.perf_counter() - start < seconds:
         learner.step(50)
     return (learner.t - t0) / (time.perf_counter() - start), (learner.t - t0) / (time.thread_time() - c0)
+
+
+def busy_loop_rate(robot: str, seconds: float) -> float:
+    """Steps per wall second of the plain learner while a shell busy loop keeps another CPU busy."""
+    loop = subprocess.Popen(["sh", "-c", "while :; do :; done"])
+    try:
+        time.sleep(0.2)
+        return headless_cpu_rate(robot, seconds)[0]
+    finally:
+        loop.kill()
+        loop.wait()
 
 
 def confined_chromium(cpus: str, folder: str) -> str:
@@ -170,7 +216,7 @@ def confined_chromium(cpus: str, folder: str) -> str:
 
 
 def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser: bool = True,
-         browser_cpus: str | None = None) -> None:
+         browser_cpus: str | None = None, shadows: bool = True, push_hz: float = 10.0) -> None:
     browser = pw = None
     folder = tempfile.TemporaryDirectory(prefix="vmc-bench-")
     if use_browser:
@@ -179,39 +225,55 @@ def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser
         executable = CHROMIUM if browser_cpus is None else confined_chromium(browser_cpus, folder.name)
         pw = sync_playwright().start()
         browser = pw.chromium.launch(executable_path=executable, args=FLAGS, headless=True)
-    headless, inside = [], []
+    headless, inside, busy = [], [], []
     try:
         for r in range(rounds):
             headless.append(headless_cpu_rate(robot, seconds))
-            inside.append(app_rate(robot, seconds, browser))
+            busy.append(busy_loop_rate(robot, seconds))
+            inside.append(app_rate(robot, seconds, browser, shadows, push_hz))
             x = inside[-1]
-            print(f"round {r + 1}: headless {headless[-1][0]:6.0f} steps/s ({headless[-1][1]:.0f} per CPU s) | "
+            print(f"round {r + 1}: headless {headless[-1][0]:6.0f} steps/s ({headless[-1][1]:.0f} per CPU s), "
+                  f"beside a busy loop {busy[-1]:6.0f} | "
                   f"app {x['steps']:6.0f} steps/s ({x['steps_per_cpu']:.0f} per learner CPU s; learner process "
                   f"{x['learner_cores']:.2f} cores, app process {x['other_cores']:.2f}, browser {x['browser_cores']:.2f})"
-                  f" | {x['pushes']:.1f} pushes/s, "
-                  f"{x['frames']:.1f} WebSocket frames/s sent, {x['updates']:.1f} status updates/s shown", flush=True)
+                  f", beside the app drawing {x['beside']:6.0f} | {x['pushes']:.1f} pushes/s, "
+                  f"{x['frames']:.1f} WebSocket frames/s sent, {x['updates']:.1f} status updates/s shown, "
+                  f"{x['drawn']:.1f} frames/s drawn", flush=True)
     finally:
         if browser is not None:
             browser.close()
             pw.stop()
         folder.cleanup()
-    med = lambda xs: statistics.median(xs)  # noqa: E731
-    h, h_cpu = med(x[0] for x in headless), med(x[1] for x in headless)
-    a, a_cpu = med(x["steps"] for x in inside), med(x["steps_per_cpu"] for x in inside)
-    print(f"median wall clock: headless {h:.0f} steps/s, in the app {a:.0f} steps/s ({100 * (1 - a / h):.1f} % slower"
-          f"{'' if not use_browser else ', one browser connected on this machine' if browser_cpus is None else f', one browser connected, confined to CPU {browser_cpus}'})")
-    print(f"median per CPU second of learning: headless {h_cpu:.0f}, in the app's learner process {a_cpu:.0f} "
-          f"({100 * (1 - a_cpu / h_cpu):.1f} % slower); CPU used: learner process "
-          f"{med(x['learner_cores'] for x in inside):.2f} cores, the app's own process "
-          f"{med(x['other_cores'] for x in inside):.2f}, the browser {med(x['browser_cores'] for x in inside):.2f}"
-          f" (of {os.cpu_count()})")
-    if use_browser:
-        hb = med(x["headless_with_browser"] for x in inside)
-        print(f"median headless learner while the browser page stays open (app idle): {hb:.0f} steps/s "
-              f"({100 * (1 - hb / h):.1f} % slower: the browser's software WebGL competing for this machine's cores)")
-    print(f"scene updates: {med(x['pushes'] for x in inside):.1f} pushes/s, {med(x['frames'] for x in inside):.1f} "
-          f"WebSocket frames/s sent, {med(x['updates'] for x in inside):.1f} status-line updates/s rendered by the browser")
+    med = lambda xs: statistics.median(list(xs))  # noqa: E731
 
+    def cost(name: str, ratios: list[float], what: str) -> None:
+        """A slowdown as the median (and range) of the per-round ratios: the machine's speed drifts
+        between rounds (up to 2x here), and each round's phases are seconds apart."""
+        c = sorted(100 * (1 - r) for r in ratios)
+        print(f"{name:<44s} {med(c):5.1f} % slower (rounds {c[0]:.0f} to {c[-1]:.0f} %): {what}")
+
+    where = ("no browser" if not use_browser else "one browser connected on this machine" if browser_cpus is None
+             else f"one browser connected, confined to CPU {browser_cpus}")
+    print(f"medians: headless {med(x[0] for x in headless):.0f} steps/s, in the app {med(x['steps'] for x in inside):.0f} "
+          f"steps/s ({where}); CPU used in the app: learner process {med(x['learner_cores'] for x in inside):.2f} cores, "
+          f"the app's own process {med(x['other_cores'] for x in inside):.2f}, the browser "
+          f"{med(x['browser_cores'] for x in inside):.2f} (of {os.cpu_count()})")
+    cost("the learner in the app, against headless:", [x["steps"] / h[0] for x, h in zip(inside, headless)],
+         f"what the app{' and the browser' if use_browser else ''} cost")
+    cost("headless, beside the app drawing:", [x["beside"] / h[0] for x, h in zip(inside, headless)],
+         "the surroundings alone (the app learning at 20 steps/s, scene moving"
+         + (f", the browser {med(x['browser_cores_beside'] for x in inside):.2f} cores)" if use_browser else ")"))
+    cost("the learner in the app, against that:", [x["steps"] / x["beside"] for x in inside],
+         "what training inside the app costs, the surroundings being equal")
+    cost("headless, beside a shell busy loop:", [b / h[0] for b, h in zip(busy, headless)],
+         "what one more busy CPU costs the learner on this machine")
+    print(f"scene updates: {med(x['pushes'] for x in inside):.1f} pushes/s (push_hz {push_hz:g}), "
+          f"{med(x['frames'] for x in inside):.1f} WebSocket frames/s sent, {med(x['updates'] for x in inside):.1f} "
+          f"status-line updates/s rendered by the browser")
+    if use_browser:
+        drawn = med(x["drawn"] for x in inside)
+        print(f"the page drew {drawn:.1f} frames/s{'' if shadows else ' (no shadows)'}, "
+              f"{med(x['browser_cores'] / max(x['drawn'], 1e-9) for x in inside):.2f} browser CPU seconds a frame")
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -220,5 +282,11 @@ if __name__ == "__main__":
     parser.add_argument("--robot", choices=("arm3", "arm5"), default="arm3")
     parser.add_argument("--no-browser", action="store_true")
     parser.add_argument("--browser-cpus", metavar="LIST", help="run the browser on these CPUs only (taskset -c LIST)")
+    parser.add_argument("--no-shadows", action="store_true", help="the app without shadows (as python -m app --no-shadows)")
+    parser.add_argument("--push-hz", type=float, default=10.0, help="the app's scene pushes per second (default 10)")
+    parser.add_argument("--headless-only", action="store_true", help=argparse.SUPPRESS)  # one headless timing
     args = parser.parse_args()
-    main(args.rounds, args.seconds, args.robot, not args.no_browser, args.browser_cpus)
+    if args.headless_only:
+        print(*headless_here(args.robot, args.seconds))
+        raise SystemExit(0)
+    main(args.rounds, args.seconds, args.robot, not args.no_browser, args.browser_cpus, not args.no_shadows, args.push_hz)
