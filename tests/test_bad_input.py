@@ -36,17 +36,18 @@ BAD_URDFS = [
     ("a floating joint", HEAD + LINKS + _joint("j1", "a", "b", "floating", limit=False) + _joint("j2", "b", "c"), "c",
      r"joint 'j1' of type 'floating' on the chain to 'c' is not supported"),
     ("a zero joint axis", HEAD + LINKS + _joint("j1", "a", "b", axis="0 0 0") + _joint("j2", "b", "c"), "c",
-     r"zero or invalid axis|malformed URDF"),
+     r"joint 'j1' has a zero or invalid axis"),
 ]
 
 
 @pytest.mark.parametrize("what, text, ee_link, message", BAD_URDFS, ids=[c[0] for c in BAD_URDFS])
-def test_bad_urdfs_are_refused_with_the_problem_named(tmp_path, what, text, ee_link, message):
+def test_bad_urdfs_are_refused_with_the_problem_named(tmp_path, recwarn, what, text, ee_link, message):
     path = tmp_path / "bad.urdf"
     path.write_text(text + ("</robot>\n" if text.startswith(HEAD) and "<joint name='j'" not in text else ""))
     with pytest.raises(RobotModelError, match=message) as info:
         ArmModel.from_urdf(path, ee_link)
     assert "\n" not in str(info.value)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]  # nothing from deep inside either
 
 
 def test_a_missing_urdf_file_is_named(tmp_path):

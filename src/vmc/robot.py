@@ -96,6 +96,11 @@ def _check_graph(robot, path) -> None:
                 f"URDF {path} is not a tree: link {joint.child!r} has two parent joints "
                 f"({parent_of[joint.child]!r}, {joint.name!r}), a kinematic loop")
         parent_of[joint.child] = joint.name
+        if joint.type != "fixed" and joint.axis is not None:  # before yourdfpy normalises it (0/0)
+            axis = np.asarray(joint.axis, float)
+            norm = np.linalg.norm(axis)
+            if not np.isfinite(norm) or norm == 0:
+                raise RobotModelError(f"joint {joint.name!r} has a zero or invalid axis {axis.tolist()}")
     roots = links - set(parent_of)
     if len(roots) != 1:
         raise RobotModelError(f"URDF {path} must have exactly one root link, found {sorted(roots) or 'none (a loop)'}")
