@@ -79,6 +79,15 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def _unit_axis(joint) -> np.ndarray:
+    """A movable joint's axis as a unit vector (URDF's default: x); RobotModelError if it has none."""
+    axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
+    norm = np.linalg.norm(axis)
+    if not np.isfinite(norm) or norm == 0:
+        raise RobotModelError(f"joint {joint.name!r} has a zero or invalid axis {axis.tolist()}")
+    return axis / norm
+
+
 def _check_graph(robot, path) -> None:
     """Refuse URDFs whose joints do not form a tree over the declared links."""
     if robot is None:
@@ -96,11 +105,8 @@ def _check_graph(robot, path) -> None:
                 f"URDF {path} is not a tree: link {joint.child!r} has two parent joints "
                 f"({parent_of[joint.child]!r}, {joint.name!r}), a kinematic loop")
         parent_of[joint.child] = joint.name
-        if joint.type != "fixed" and joint.axis is not None:  # before yourdfpy normalises it (0/0)
-            axis = np.asarray(joint.axis, float)
-            norm = np.linalg.norm(axis)
-            if not np.isfinite(norm) or norm == 0:
-                raise RobotModelError(f"joint {joint.name!r} has a zero or invalid axis {axis.tolist()}")
+        if joint.type != "fixed":
+            _unit_axis(joint)  # before yourdfpy normalises it (0/0)
     roots = links - set(parent_of)
     if len(roots) != 1:
         raise RobotModelError(f"URDF {path} must have exactly one root link, found {sorted(roots) or 'none (a loop)'}")
@@ -191,12 +197,8 @@ class ArmModel:
             pending = pending @ origin
             if joint.type == "fixed":
                 continue
-            axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
-            norm = np.linalg.norm(axis)
-            if not np.isfinite(norm) or norm == 0:
-                raise RobotModelError(f"joint {joint.name!r} has a zero or invalid axis {axis.tolist()}")
             origins.append(pending)
-            axes.append(axis / norm)
+            axes.append(_unit_axis(joint))
             prismatic.append(joint.type == "prismatic")
             names.append(joint.name)
             lim = joint.limit
