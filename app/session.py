@@ -729,7 +729,7 @@ class Session:
 
 def alarm_text(relearn, k: int, step: int) -> str:
     """What the change detector of network k said at its alarm at `step`, in words."""
-    verdict = int(relearn.verdict[k]) if hasattr(relearn, "verdict") else 0
+    verdict = int(relearn.verdict[k])
     kind = {1: "a camera moved", -1: "the arm changed"}.get(verdict, "a change of unknown kind")
     how = " (epipolar test)" if verdict else ""
     return (f"the cameras noticed a change at step {step}: {kind}{how}; fast re-learning for "
