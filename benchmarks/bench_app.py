@@ -150,8 +150,8 @@ def app_rate(robot: str, seconds: float, browser, shadows: bool = True, push_hz:
             "drawn": ((page.evaluate("window.__frames") - d0) / elapsed) if page else float("nan"),
         }
         # The same surroundings (the page, if any, its scene moving as it just did: the app learning
-        # at 20 steps/s, so that every push changes the scene) beside the headless learner in this
-        # process: what everything but the training costs the learner here.
+        # at 20 steps/s, so that every push changes the scene) beside the headless learner (in a
+        # process of its own): what everything but the training costs the learner here.
         app.session.set_speed(20.0)
         time.sleep(1.0)
         b1, s1 = browser_cpu_seconds(), time.perf_counter()
@@ -274,6 +274,7 @@ def main(rounds: int = 3, seconds: float = 4.0, robot: str = "arm3", use_browser
         drawn = med(x["drawn"] for x in inside)
         print(f"the page drew {drawn:.1f} frames/s{'' if shadows else ' (no shadows)'}, "
               f"{med(x['browser_cores'] / max(x['drawn'], 1e-9) for x in inside):.2f} browser CPU seconds a frame")
+
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
