@@ -249,79 +249,46 @@ class Learner:
         self._step(x.copy())
 
     def _step(self, x: np.ndarray | None = None) -> None:
-        cfg, world = self.config, self.world
-        sch = cfg.schedules
-        t = float(self.t)
-        k = self._k
-        w, theta, A = self.w, self.theta, self.A
-
+        k, m, world = self._k, self.metric, self.world  # m: the camera-space metric M (K, 4)
         # 1. A random target in the work space (per network, from its own generator).
         if x is None:
-            x = cfg.workspace.sample_each(self.train_rngs)
-        # 2. The cameras see it.
+            x = self.config.workspace.sample_each(self.train_rngs)
+        # 2. The cameras see it: u = (u1, u2).
         u = world.look(x)
         # 3. Winner s = argmin_r |w_r - u|.
-        diff = u[:, None, :] - w  # (K, N, 4), reused in step 6
-        m = self.metric  # (K, 4) diagonal camera-space metric
+        diff = u[:, None, :] - self.w  # (K, N, 4), reused in step 6
         dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
         s = dist2.argmin(-1)
-        w_s, theta_s, A_s = w[k, s], theta[k, s], A[k, s]
-        # 4. Gross move θ_i = θ_s + A_s (u - w_s).
+        w_s, theta_s, A_s = self.w[k, s], self.theta[k, s], self.A[k, s]
+        # 4. Gross move θ_i = θ_s + A_s (u - w_s); the cameras see the end effector at v_i.
         theta_i = theta_s + (A_s @ (u - w_s)[..., None])[..., 0]
         v_i = world.move(theta_i)
-        # 5. Corrective move θ_f = θ_i + A_s (u - v_i).
+        # 5. Corrective move θ_f = θ_i + A_s (u - v_i); the cameras see it at v_f.
         d_theta = (A_s @ (u - v_i)[..., None])[..., 0]
         theta_f = theta_i + d_theta
         v_f = world.move(theta_f)
-        # 7. θ* = θ_s + δ1 A_s (u - v_i),  A* = A_s + δ2 A_s (u - v_f) Δvᵀ,  δ1 = 1, δ2 = 1/|Δv|²
-        #    (Δvᵀ and |Δv|² taken in the camera-space metric M: (M Δv)ᵀ and Δvᵀ M Δv).
+        # 6. Input map w_r += ε h_rs (u - w_r). The neighbourhoods ε h_rs (and ε' h'_rs of step 8)
+        #    now; the maps move together at the end, so that a step that diverges changes nothing.
+        h, h_out = self._neighbourhoods(s, dist2)
+        # 7. θ* = θ_s + δ1 A_s (u - v_i),  A* = A_s + δ2 A_s (u - v_f) Δvᵀ,  δ1 = 1, δ2 = 1/|Δv|²,
+        #    Δv = v_f - v_i (Δvᵀ and |Δv|² in the metric M: (M Δv)ᵀ and Δvᵀ M Δv).
         dv = v_f - v_i
         m_dv = dv * m
         dv2 = (m_dv * dv).sum(-1)
-        theta_star = theta_s + self._bounded(d_theta)
-        residual = (A_s @ (u - v_f)[..., None])[..., 0]
-        if self.gas is None:
-            h, h_out = self._neighbourhoods(s, t)
-        else:  # neural gas: neighbourhoods by distance rank in camera space, not on a lattice
-            h, h_out = self.gas.neighbourhoods(dist2, t, sch)
-        # The common case takes no masks: every |Δv| passed the guard (a NaN fails the test too),
-        # no network has diverged, and the estimates are finite and bounded.
-        nominal = dv2.min() >= max(cfg.min_delta_v ** 2, 1e-300) and not self._any_diverged
-        if nominal:
-            A_star = A_s + (residual / dv2[:, None])[..., None] * m_dv[:, None, :]
-            nominal = np.abs(A_star).max() < _A_LIMIT and np.abs(theta_star).max() < _THETA_LIMIT
-            h_theta = h_out
-        if not nominal:
-            a_ok = (dv2 >= cfg.min_delta_v ** 2) & (dv2 > 0)  # False also where unseen (NaN)
-            seen = np.isfinite(dv2)  # the cameras saw both moves; an unseen one teaches nothing
-            safe = np.where(a_ok, dv2, 1.0)
-            A_star = A_s + np.where(a_ok[:, None, None], (residual / safe[:, None])[..., None] * m_dv[:, None, :], 0.0)
-            bad = (a_ok & ~(np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT)) | (
-                seen & ~(np.abs(theta_star).max(-1) < _THETA_LIMIT))
-            # A winner whose own θ_s or A_s is not finite (state damaged after the checks above,
-            # e.g. by a later correction) makes every move unseen; that too is divergence.
-            bad |= ~(np.isfinite(A_s).all(axis=(1, 2)) & np.isfinite(theta_s).all(-1))
-            # A diverged network stops learning: its state stays as it was before this step.
-            self.diverged_at[bad & ~self.diverged] = self.t
-            active = ~self.diverged
-            self.guard_count += seen & ~a_ok & active
-            self.unseen_count += ~seen & active
-            theta_star = np.where((seen & active)[:, None], theta_star, theta_s)
-            A_star = np.where((a_ok & active)[:, None, None], A_star, A_s)
-            h = h * active[:, None]
-            h_theta = h_out * (seen & active)[:, None]
-            h_out = h_out * (a_ok & active)[:, None]
+        theta_star = theta_s + self._bounded(d_theta)  # δ1 A_s (u - v_i) within the trust region
+        residual = (A_s @ (u - v_f)[..., None])[..., 0] / self._guarded_dv2(dv2)[:, None]  # δ2 A_s (u - v_f)
+        A_star = A_s + residual[..., None] * m_dv[:, None, :]
+        theta_star, A_star, h, h_theta, h_out = self._guard(dv2, theta_s, A_s, theta_star, A_star, h, h_out)
         if self.redundancy is not None:
             # Redundant arm: null-space corrections of θ* and A* (vmc.redundant). Networks masked
-            # out above get zero weight in step 8, so what this does to their estimates is unused.
+            # out by the guard get zero weight in step 8, so what this does to theirs is unused.
             theta_star, A_star = self.redundancy.adjust(s, theta_star, A_star, theta_i, v_i, theta_f, v_f)
-        # 6. Input map w_r += ε h_rs (u - w_r)  (applied after step 7 has been checked for
-        #    divergence, so a diverging step changes nothing).
+        # (6.) The input map moves.
         diff *= h[..., None]
-        w += diff
+        self.w += diff
         # 8. θ_r += ε' h'_rs (θ* - θ_r),  A_r += ε' h'_rs (A* - A_r).
-        theta += h_theta[..., None] * (theta_star[:, None, :] - theta)
-        A += h_out[..., None, None] * (A_star[:, None] - A)
+        self.theta += h_theta[..., None] * (theta_star[:, None, :] - self.theta)
+        self.A += h_out[..., None, None] * (A_star[:, None] - self.A)
         if self.redundancy is not None:
             self.redundancy.learn(h_out)
         move = Movement(x, u, s, theta_i, v_i, theta_f, v_f)
@@ -329,9 +296,52 @@ class Learner:
             # Beyond the book (vmc.relearn): watch the gross misses; after a change, pass the
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
-
         self.t += 1
         self.last = move
+
+    # --- the guards of step 7 -------------------------------------------------------------------
+
+    @property
+    def _dv2_floor(self) -> float:
+        return max(self.config.min_delta_v ** 2, 1e-300)
+
+    def _guarded_dv2(self, dv2: np.ndarray) -> np.ndarray:
+        """|Δv|² (K,) for δ2, with 1 where it fails the guard (that A update is dropped by `_guard`)."""
+        if dv2.min() >= self._dv2_floor:  # the common case (a NaN fails the test too)
+            return dv2
+        return np.where(self._delta_v_ok(dv2), dv2, 1.0)
+
+    def _delta_v_ok(self, dv2: np.ndarray) -> np.ndarray:
+        """(K,) True where |Δv| is large enough for δ2 = 1/|Δv|²; False also where unseen (NaN)."""
+        return (dv2 >= self.config.min_delta_v ** 2) & (dv2 > 0)
+
+    def _guard(self, dv2, theta_s, A_s, theta_star, A_star, h, h_out):
+        """Keep out of steps 6 and 8 what the cameras cannot teach or what diverged.
+
+        dv2 (K,) |Δv|²; theta_s, theta_star (K, L); A_s, A_star (K, L, 4); h, h_out (K, N) the
+        neighbourhoods of steps 6 and 8. Returns θ*, A*, h, h_θ, h_A: where |Δv| is too small
+        (counted in guard_count) A* is A_s and h_A 0; where a move was unseen (unseen_count) θ*
+        is θ_s and h_θ 0 too; a network whose estimates are non-finite or beyond the bounds has
+        diverged (diverged_at) and from now on learns nothing.
+        """
+        if (dv2.min() >= self._dv2_floor and not self._any_diverged  # the common case: no masks
+                and np.abs(A_star).max() < _A_LIMIT and np.abs(theta_star).max() < _THETA_LIMIT):
+            return theta_star, A_star, h, h_out, h_out
+        a_ok = self._delta_v_ok(dv2)
+        seen = np.isfinite(dv2)  # the cameras saw both moves; an unseen one teaches nothing
+        bad = (a_ok & ~(np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT)) | (
+            seen & ~(np.abs(theta_star).max(-1) < _THETA_LIMIT))
+        # A winner whose own θ_s or A_s is not finite (state damaged after the checks above,
+        # e.g. by a later correction) makes every move unseen; that too is divergence.
+        bad |= ~(np.isfinite(A_s).all(axis=(1, 2)) & np.isfinite(theta_s).all(-1))
+        # A diverged network stops learning: its state stays as it was before this step.
+        self.diverged_at[bad & ~self.diverged] = self.t
+        active = ~self.diverged
+        self.guard_count += seen & ~a_ok & active
+        self.unseen_count += ~seen & active
+        theta_star = np.where((seen & active)[:, None], theta_star, theta_s)
+        A_star = np.where((a_ok & active)[:, None, None], A_star, A_s)
+        return theta_star, A_star, h * active[:, None], h_out * (seen & active)[:, None], h_out * (a_ok & active)[:, None]
 
     @property
     def diverged(self) -> np.ndarray:
@@ -342,9 +352,14 @@ class Learner:
     def _any_diverged(self) -> bool:
         return bool(self.diverged_at.max() >= 0)
 
-    def _neighbourhoods(self, s: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """ε h_rs and ε' h'_rs (K, N) for winners s: both Gaussians of step 6 and 8 in one exp."""
-        sch = self.config.schedules
+    def _neighbourhoods(self, s: np.ndarray, dist2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ε h_rs and ε' h'_rs (K, N) for winners s (K,): both Gaussians of step 6 and 8 in one exp.
+
+        With the neural gas, neighbourhoods by distance rank in camera space (dist2 (K, N)) instead.
+        """
+        sch, t = self.config.schedules, float(self.t)
+        if self.gas is not None:
+            return self.gas.neighbourhoods(dist2, t, sch)
         sigma, sigma_out = sch.sigma(t), sch.sigma_out(t)
         if sigma <= 0 or sigma_out <= 0:  # σ = 0: no cooperation (1 at s, 0 elsewhere)
             d2 = self._d2[s]
