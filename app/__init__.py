@@ -1,15 +1,26 @@
 """The live web visualiser of vmc: watch the arm learn, drag targets, extend the last segment.
 
 `python -m app` starts a viser server on http://127.0.0.1:8080. Modules: `session` (the learner,
-its lock and commands), `trainer` (the learner process that trains while running), `views` (what each camera sees, as 2-D drawings), `scene` (the 3-D
-scene), `picture` (2-D pictures for the panel), `panel` (the GUI), `server` (wiring and the push
-loop), `__main__` (the command line).
+its lock and commands), `learner_link` (the session's line to the learner process), `trainer`
+(the learner process that trains while running), `views` (what each camera sees, as 2-D
+drawings), `scene` (the 3-D scene), `picture` (2-D pictures for the panel), `panel` (the GUI),
+`server` (wiring and the push loop), `__main__` (the command line).
 """
 
-from .server import App, serve
-from .session import Session, Snapshot
-
 __all__ = ["App", "Session", "Snapshot", "main", "serve"]
+
+
+def __getattr__(name: str):
+    # Imported on first use, so that the learner process (`python -m app.trainer`) loads no viser.
+    if name in ("App", "serve"):
+        from . import server
+
+        return getattr(server, name)
+    if name in ("Session", "Snapshot"):
+        from . import session
+
+        return getattr(session, name)
+    raise AttributeError(f"module 'app' has no attribute {name!r}")
 
 
 def main(argv=None) -> None:

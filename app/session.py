@@ -32,9 +32,10 @@ import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 from vmc.paths import smoothness, trace_diagonal
-from vmc.persistence import live_state, load_learner, map_bytes, map_networks, save_learner, set_live_state
+from vmc.persistence import load_learner, map_networks, save_learner, set_live_state
 
 from .history import ErrorHistory
+from .learner_link import LearnerLink
 
 ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
 SEED_MAX = 2**32 - 1
@@ -187,11 +188,7 @@ class Session:
             raise ValueError(f"eval_every and eval_targets must be >= 1, got {eval_every}, {eval_targets}")
         self.eval_every, self.eval_targets, self.batch_seconds = eval_every, eval_targets, batch_seconds
         self._lock = threading.RLock()
-        self._rx = threading.Lock()  # one reader of the learner process's pipe at a time
-        self._use_process = bool(process)
-        self._trainer = None  # app.trainer.Trainer, started at the first Run
-        self._epoch = 0  # numbers the runs handed to the learner process
-        self._active: int | None = None  # the run under way there, if any
+        self._link = LearnerLink(self._on_state, self._on_fallback, enabled=process)
         self._run_t = 0  # the mirror's step count when it last heard from the process
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -439,14 +436,12 @@ class Session:
         self._stop.set()
         self._wake.set()
         self._thread.join(timeout=5)
-        trainer, self._trainer = self._trainer, None
-        if trainer is not None:
-            trainer.close()
+        self._link.close()
 
     @property
     def trainer_pid(self) -> int | None:
         """The learner process's id while there is one (for benchmarks and tests)."""
-        return None if self._trainer is None or not self._use_process else self._trainer.pid
+        return self._link.pid
 
     # --- the learner process ----------------------------------------------------------------
 
@@ -463,63 +458,20 @@ class Session:
 
     def _halt(self) -> None:
         """Stop the run under way in the learner process and apply its last state (lock held)."""
-        if self._active is None or self._trainer is None:
-            return
-        with self._rx:
-            self._trainer.send("pause", self._active)
-            deadline = time.monotonic() + 30.0
-            while self._active is not None:
-                msg = self._trainer.receive(min(1.0, max(0.0, deadline - time.monotonic())))
-                if msg is not None:
-                    self._on_message(msg)
-                elif not self._trainer.alive() or time.monotonic() > deadline:
-                    self._fallback("the learner process stopped answering")
-
-    def _start_trainer(self) -> None:
-        """Start the learner process (outside the lock: it takes about a second)."""
-        from .trainer import Trainer
-
-        try:
-            trainer = Trainer()
-        except Exception as exc:  # no processes here: train in this one
-            with self._lock:
-                self._fallback(f"no learner process: {type(exc).__name__}: {exc}".splitlines()[0])
-            return
-        with self._lock:
-            if self._trainer is None and self._use_process and not self._stop.is_set():
-                self._trainer, trainer = trainer, None
-        if trainer is not None:
-            trainer.close()
+        self._link.halt()
 
     def _start_run(self) -> None:
         """Hand the learner to the learner process and let it train (lock held)."""
-        try:
-            if self._trainer.generation != self._generation:
-                self._trainer.send("load", self._generation, map_bytes(self.learner, allow_diverged=True))
-                self._trainer.generation = self._generation
-            self._epoch += 1
-            plan = {"speed": self._speed, "batch_seconds": self.batch_seconds, "stops": sorted(self._plan),
-                    "eval_every": self.eval_every, "every_eval": bool(self._plan) or self._speed is not None,
-                    "eval_seconds": EVAL_PERIOD}
-            self._trainer.send("run", self._epoch, live_state(self.learner), plan)
-        except Exception as exc:  # no process here (or a state it cannot take): train in this one
-            self._fallback(f"{type(exc).__name__}: {exc}".splitlines()[0])
-            return
-        self._active, self._run_t = self._epoch, self.learner.t
+        plan = {"speed": self._speed, "batch_seconds": self.batch_seconds, "stops": sorted(self._plan),
+                "eval_every": self.eval_every, "every_eval": bool(self._plan) or self._speed is not None,
+                "eval_seconds": EVAL_PERIOD}
+        self._link.start_run(self.learner, self._generation, plan)
+        self._run_t = self.learner.t
 
-    def _on_message(self, msg) -> None:
-        """Apply one message of the learner process (lock held)."""
-        kind = msg[0]
-        if kind == "failed":
-            self._fallback(f"it could not take the network: {msg[2]}")
-            return
-        if kind != "state" or msg[1] != self._active:
-            return  # "loaded", or a state of a run that has ended since
-        _, _, state, _, why = msg
+    def _on_state(self, state, why: str) -> None:
+        """Apply a state the learner process published (lock held)."""
         if state is not None:
             set_live_state(self.learner, state)
-        if why != "tick":
-            self._active = None
         steps, self._run_t = self.learner.t - self._run_t, self.learner.t
         if steps > 0:
             self._after_steps(steps)
@@ -530,13 +482,9 @@ class Session:
         elif self.learner.t in self._plan:
             self._carry_out(self._plan.pop(self.learner.t))
 
-    def _fallback(self, reason: str) -> None:
+    def _on_fallback(self, reason: str) -> None:
         """No learner process from now on: the session's thread trains here (lock held)."""
-        self._use_process, self._active = False, None
-        trainer, self._trainer = self._trainer, None
         self._message = f"training in the app's own process ({reason})"
-        if trainer is not None:
-            threading.Thread(target=trainer.close, daemon=True).start()
 
     # --- queries ----------------------------------------------------------------------------
 
@@ -597,7 +545,7 @@ class Session:
                 self._wake.wait(0.1)
                 self._wake.clear()
                 continue
-            if self._use_process:
+            if self._link.enabled:
                 self._follow()
                 continue
             speed = self._speed
@@ -617,24 +565,12 @@ class Session:
 
     def _follow(self) -> None:
         """Keep a run going in the learner process and the mirror up to date with it."""
-        if self._trainer is None:
-            self._start_trainer()
+        if not self._link.started:
+            self._link.start(self._lock, lambda: not self._stop.is_set())
         with self._lock:
-            if self._running and self._active is None and self._use_process and self._trainer is not None:
+            if self._running and not self._link.running and self._link.enabled and self._link.started:
                 self._start_run()
-            trainer = self._trainer if self._active is not None else None
-        if trainer is None:
-            return
-        with self._rx:
-            msg = trainer.receive(0.02)
-        if msg is not None:
-            with self._lock:
-                if trainer is self._trainer:
-                    self._on_message(msg)
-        elif not trainer.alive():
-            with self._lock:
-                if trainer is self._trainer:
-                    self._fallback("the learner process ended")
+        self._link.follow(self._lock)
 
     def _learn(self, n: int) -> None:
         """Take n steps, stopping at evaluations and plan events (lock held)."""

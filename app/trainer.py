@@ -6,7 +6,7 @@ the training runs in a child process with its own interpreter, on its own core w
 
 The session (`app/session.py`) keeps the authoritative copy of the learner whenever training is
 not running, and a mirror of it while it runs; this process only ever trains. It is started as
-`python app/trainer.py FD` and talks over one socket (a `multiprocessing.connection.Connection`,
+`python -m app.trainer FD` and talks over one socket (a `multiprocessing.connection.Connection`,
 every message a pickled tuple; both ends are this app, nothing else can connect):
 
     session -> trainer
@@ -164,7 +164,7 @@ class Trainer:
         """
         ours, theirs = socket.socketpair()
         try:
-            self.process = subprocess.Popen([sys.executable, os.path.abspath(__file__), str(theirs.fileno())],
+            self.process = subprocess.Popen([sys.executable, "-m", "app.trainer", str(theirs.fileno())],
                                             pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
         finally:
             theirs.close()
@@ -206,8 +206,7 @@ class Trainer:
         self.conn.close()
 
 
-if __name__ == "__main__":  # the learner process: python app/trainer.py FD
-    del sys.path[0]  # this file's folder: the app's modules are not wanted here
+if __name__ == "__main__":  # the learner process: python -m app.trainer FD
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the app, which then says "quit"

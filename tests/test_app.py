@@ -6,17 +6,11 @@ that is a click (buttons always fire, even with an unchanged value).
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
-    sys.path.insert(0, str(ROOT))
 
 from app import App
 from app.__main__ import parse_args

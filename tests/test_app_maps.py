@@ -7,15 +7,10 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
-    sys.path.insert(0, str(ROOT))
 
 from app import App
 from app.__main__ import custom_robot, main, parse_args
@@ -24,6 +19,7 @@ from app.session import SENSOR_KINDS, Options, Session
 from vmc.persistence import save_learner
 from helpers import click
 
+ROOT = Path(__file__).resolve().parents[1]
 SLIDER_URDF = ROOT / "examples" / "slider.urdf"
 SLIDER_TOML = ROOT / "examples" / "slider.toml"
 TARGETS = np.array([[0.3, 0.1, 0.1], [0.2, -0.2, 0.05], [0.45, 0.3, 0.2]])

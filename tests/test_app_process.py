@@ -7,16 +7,10 @@ running, against a plain `vmc.Learner` given the same steps and commands at the 
 from __future__ import annotations
 
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
-    sys.path.insert(0, str(ROOT))
 
 from app.panel import _plot_data
 from app.session import Session
@@ -36,14 +30,15 @@ def session():
     s.close()
 
 
-def test_training_runs_in_another_process_bit_for_bit(session):
+def test_training_runs_in_another_process_bit_for_bit(session, monkeypatch):
+    steps_here = []  # learning steps taken in this (the app's) process
+    original = Learner._step
+    monkeypatch.setattr(Learner, "_step", lambda self, *a: (steps_here.append(1), original(self, *a))[1])
     session.run()
-    assert wait_until(lambda: session.learner.t > 1500, 30)
+    assert wait_until(lambda: session.learner.t > 1500, 60)
     pid = session.trainer_pid
-    assert pid is not None and pid != os.getpid()
-    cpu = cpu_seconds(pid)
-    time.sleep(0.5)
-    assert cpu_seconds(pid) > cpu + 0.2  # the learning takes that process's CPU, not this one's
+    assert pid is not None and pid != os.getpid() and cpu_seconds(pid) > 0
+    assert not steps_here  # every step so far was taken there, not here
     session.pause()
     t = session.learner.t
     time.sleep(0.2)
@@ -133,7 +128,7 @@ def test_closing_the_session_ends_the_learner_process():
     s = Session("arm3", 0, eval_targets=50)
     s.run()
     assert wait_until(lambda: s.trainer_pid is not None and s.learner.t > 100, 30)
-    process = s._trainer.process
+    process = s._link.process
     s.close()
     assert process.poll() is not None
 

@@ -12,15 +12,10 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import sys
 import time
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # `app/` lives at the repo root, not in src/
-    sys.path.insert(0, str(ROOT))
 
 from app import App
 from helpers import wait_until

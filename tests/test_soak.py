@@ -12,18 +12,13 @@ VMC_SOAK_SECONDS sets the length of the stress phase (default 90 s).
 from __future__ import annotations
 
 import os
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers import wait_until
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 pytestmark = pytest.mark.slow
 
