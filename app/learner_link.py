@@ -4,8 +4,9 @@
 lock held (except `start`, which takes about a second); what the process sends back reaches the
 session through two callbacks given at construction:
 
-    on_state(state, why)   a state published by the run under way (vmc.persistence.live_state,
-                           or None), with why it was sent: "tick", "stop", "paused", "error: ..."
+    on_state(state, news, why)   a state published by the run under way (vmc.persistence.live_state,
+                                 or None), what happened since the last (evaluations, changes: see
+                                 app/trainer.py), and why it was sent: "tick", "stop", "paused", "error: ..."
     on_fallback(reason)    no learner process from now on: the session trains in its own
 
 A run's messages after it has ended (a newer run, a new network) are dropped here.
@@ -23,7 +24,7 @@ from vmc.persistence import live_state, map_bytes
 class LearnerLink:
     """One learner process for one session, started on first use; `enabled` until it fails."""
 
-    def __init__(self, on_state: Callable[[dict | None, str], None], on_fallback: Callable[[str], None],
+    def __init__(self, on_state: Callable[[dict | None, list, str], None], on_fallback: Callable[[str], None],
                  enabled: bool = True):
         self._on_state, self._on_fallback = on_state, on_fallback
         self.enabled = bool(enabled)
@@ -119,10 +120,10 @@ class LearnerLink:
             return
         if kind != "state" or msg[1] != self._active:
             return  # "loaded", or a state of a run that has ended since
-        _, _, state, _, why = msg
+        _, _, state, news, why = msg
         if why != "tick":
             self._active = None
-        self._on_state(state, why)
+        self._on_state(state, news, why)
 
     def fallback(self, reason: str) -> None:
         """No learner process from now on (session lock held)."""

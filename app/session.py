@@ -30,12 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from vmc import Config, ConfigError, Learner, Schedules, positioning_error
+from vmc import Config, ConfigError, Learner, Schedules
 from vmc.paths import smoothness, trace_diagonal
 from vmc.persistence import load_learner, map_networks, save_learner, set_live_state
+from vmc.protocol import Driver, Event, Plan, Throttle
 
 from .history import ErrorHistory
 from .learner_link import LearnerLink
+from .trainer import evaluation
 
 ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
 SEED_MAX = 2**32 - 1
@@ -44,8 +46,6 @@ SEED_MAX = 2**32 - 1
 SENSOR_KINDS = ("ideal", "center", "centroid", "exact")
 _SENSOR_WORDS = {"center": "pixel centres", "centroid": "sub-pixel centroids", "exact": "no pixel grid"}
 INPUT_MAPS = ("lattice", "gas")
-NUDGE_MAX_DEG = 30.0  # one nudge turns a camera by at most this much
-BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
 SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
 EVAL_PERIOD = 0.2  # s: at most this often an evaluation for the live plot while running fast
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
@@ -180,7 +180,7 @@ class Session:
     """One learner (robot, seed), trained in a process of its own while running; thread-safe commands."""
 
     def __init__(self, robot: str = "arm3", seed: int = 0, *, robots: dict[str, Config] | None = None,
-                 eval_every: int = 100, eval_targets: int = 200, batch_seconds: float = 0.01,
+                 eval_every: int = 100, eval_targets: int = 1000, batch_seconds: float = 0.01,
                  process: bool = True):
         """`robots` adds choices to the bundled arms: name -> Config (arm, scene, lattice, schedules);
         `process=False` trains in this process (a thread) instead of a learner process."""
@@ -200,8 +200,9 @@ class Session:
         self._options = Options.of(self._robots[robot])
         self._running = False
         self._speed: float | None = None
-        self._step_seconds = 1e-3  # measured cost of one learning step (sizes the batches)
         self._done = collections.deque(maxlen=64)  # (time, steps taken in total) for the rate
+        self._throttle = Throttle(EVAL_PERIOD)
+        self._driver: Driver | None = None  # trains self.learner by its plan (vmc.protocol)
         self._total = 0
         self._generation = self._arm_version = 0
         self._message = ""
@@ -228,15 +229,22 @@ class Session:
         """Make `learner` current (lock held or during __init__)."""
         self.learner, self.robot, self.seed = learner, robot, int(seed)
         self._network = describe_config(learner.config)
-        self._eval_targets = learner.config.workspace.sample(np.random.default_rng([seed, 7]), self.eval_targets)
         self.history = ErrorHistory()
         # Alarms of fast re-learning (vmc.relearn) already in the network are not news.
         self._alarms_seen = 0 if learner.relearn is None else len(learner.relearn.alarms)
-        self._plan: dict[int, str] = {}
         self._generation += 1
         self._arm_version += 1
         self._trace = None
-        self._evaluate()
+        self._follow_plan(Plan(eval_every=self.eval_every))
+        self._driver.evaluate()
+
+    def _follow_plan(self, plan: Plan) -> None:
+        """Train the learner by `plan` from now on (lock held): the driver of vmc.protocol, with the
+        session's hooks; the learner process gets the same plan with each run."""
+        step_seconds = self._driver.step_seconds if self._driver is not None else 1e-3
+        self._driver = Driver(self.learner, plan, evaluate=self._evaluate, on_event=self._on_event,
+                              wants_evaluation=self._wants_evaluation, stop_on_divergence=True)
+        self._driver.step_seconds = step_seconds  # measured cost of one learning step (sizes the batches)
 
     def reset(self, robot: str | None = None, seed: int | None = None) -> None:
         """A new network for (robot, seed), t = 0, the current schedules; keeps running if it was."""
@@ -253,10 +261,11 @@ class Session:
     def step(self, n: int = 1) -> None:
         """Take n learning steps now (the Step button)."""
         with self._exclusive():
-            self._learn(int(n))
+            self._learn(int(n), resume=True)
 
     def run(self) -> None:
         with self._lock:
+            self._driver.resume()  # past a stop of the plan (a book run goes on where it was)
             self._running = True
             self._message = ""
         self._wake.set()
@@ -301,27 +310,11 @@ class Session:
         """Nudge camera `index` (0 or 1) in the learner's world; the learner is never told.
 
         Refused (ValueError, one line; nothing changes) for non-finite values, a move longer than
-        the work space, a turn of more than NUDGE_MAX_DEG, or a pose that loses sight of the box.
+        the work space, a turn of more than 30°, or a pose that loses sight of the box (World.shift_camera).
         """
         values = (dx, dy, dz, yaw_deg, pitch_deg)
-        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-                   and math.isfinite(v) for v in values):
-            raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
-        if index not in (0, 1):
-            raise ValueError(f"camera must be 1 or 2, got {index + 1}")
         with self._exclusive():
-            world = self.learner.world
-            limit = world.workspace.length
-            if np.linalg.norm([dx, dy, dz]) > limit:
-                raise ValueError(f"a nudge moves a camera by at most {limit:g} (the work space's size), "
-                                 f"got {np.linalg.norm([dx, dy, dz]):.4g}")
-            if max(abs(yaw_deg), abs(pitch_deg)) > NUDGE_MAX_DEG:
-                raise ValueError(f"a nudge turns a camera by at most {NUDGE_MAX_DEG:g}°, got yaw {yaw_deg:g}°, "
-                                 f"pitch {pitch_deg:g}°")
-            moved = world.cameras.cameras[index].moved(*values)
-            if not np.all(moved.in_front(world.workspace.corners())):
-                raise ValueError(f"camera {index + 1} would not see the whole work space there; nudge it less")
-            world.shift_camera(index, *values)
+            self.learner.world.shift_camera(index, *values)  # refuses too large a nudge, in one line
             self._camera_changed(f"camera {index + 1} moved by ({dx:g}, {dy:g}, {dz:g}), turned {yaw_deg:g}° yaw, "
                                  f"{pitch_deg:g}° pitch: the learner is not told")
 
@@ -395,7 +388,7 @@ class Session:
         with self._exclusive():
             self._schedules = learner.config.schedules
             self._install(learner, self.robot, self.seed)
-            self._plan = {BOOK_EXTEND_AT: "extend", BOOK_END: "pause"}
+            self._follow_plan(Plan.book(eval_every=self.eval_every))
             self._speed = None
             self._running = True
             self._message = "reproducing the book: train, extend the last segment at 7000, stop at 10 000"
@@ -414,7 +407,7 @@ class Session:
                 raise ValueError(f"target must be three finite numbers, got {xyz!r}")
             self._reach_target = x
             if learn and self.learner.config.workspace.contains(x):
-                learn_at(self.learner, x)
+                self._driver.learn_at(x)
                 self._after_steps()
             return self._reach()
 
@@ -462,25 +455,28 @@ class Session:
 
     def _start_run(self) -> None:
         """Hand the learner to the learner process and let it train (lock held)."""
-        plan = {"speed": self._speed, "batch_seconds": self.batch_seconds, "stops": sorted(self._plan),
-                "eval_every": self.eval_every, "every_eval": bool(self._plan) or self._speed is not None,
-                "eval_seconds": EVAL_PERIOD}
-        self._link.start_run(self.learner, self._generation, plan)
+        run = {"plan": self._driver.plan, "speed": self._speed, "batch_seconds": self.batch_seconds,
+               "eval_targets": self.eval_targets, "throttle": self._throttled, "eval_seconds": EVAL_PERIOD}
+        self._link.start_run(self.learner, self._generation, run)
         self._run_t = self.learner.t
 
-    def _on_state(self, state, why: str) -> None:
-        """Apply a state the learner process published (lock held)."""
+    def _on_state(self, state, news: list, why: str) -> None:
+        """Apply a state the learner process published, with its evaluations and changes (lock held)."""
         if state is not None:
             set_live_state(self.learner, state)
+        for item in news:
+            if item[0] == "eval":
+                self.history.add(*item[1:])
+            else:  # ("event", t, kind): the plan changed the world there (or stopped)
+                self._changed(item[2], item[1])
         steps, self._run_t = self.learner.t - self._run_t, self.learner.t
         if steps > 0:
             self._after_steps(steps)
         if why.startswith("error: "):
-            self._running = False
-            self._plan.clear()
-            self._message = f"learning stopped: {why[len('error: '):]}"
-        elif self.learner.t in self._plan:
-            self._carry_out(self._plan.pop(self.learner.t))
+            self._stopped(why[len("error: "):])
+        elif why == "stop":
+            self._driver.stopped = True
+            self._stopped()
 
     def _on_fallback(self, reason: str) -> None:
         """No learner process from now on: the session's thread trains here (lock held)."""
@@ -517,7 +513,7 @@ class Session:
                 history=self.history.arrays(), marks=tuple(self.history.marks),
                 schedules=self._schedules, schedule_values=lrn.schedule_values(),
                 running=self._running, speed=self._speed, rate=self._rate(),
-                extended=lrn.extended, book=bool(self._plan), message=self._message,
+                extended=lrn.extended, book=self._driver.plan.name == "book", message=self._message,
                 path=path, path_targets=path_targets,
                 cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
                 input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
@@ -550,7 +546,7 @@ class Session:
                 continue
             speed = self._speed
             if speed is None:
-                n = max(1, int(self.batch_seconds / self._step_seconds))
+                n = self._driver.batch(self.batch_seconds)
             else:
                 n = max(1, int(round(speed * 0.05)))
             started = time.perf_counter()
@@ -572,43 +568,43 @@ class Session:
                 self._start_run()
         self._link.follow(self._lock)
 
-    def _learn(self, n: int) -> None:
-        """Take n steps, stopping at evaluations and plan events (lock held)."""
-        while n > 0:
-            lrn = self.learner
-            to_eval = self.eval_every - lrn.t % self.eval_every
-            to_event = min((t - lrn.t for t in self._plan if t > lrn.t), default=n)
-            k = min(n, to_eval, to_event)
-            started = time.perf_counter()
-            try:
-                lrn.step(k)
-                lrn.check()  # a diverged network stops learning; raise so that the app says so
-            except (ArithmeticError, RuntimeError) as exc:  # vmc.DivergenceError is a RuntimeError
-                self._running = False
-                self._plan.clear()
-                self._message = f"learning stopped: {exc}"
-                return
-            per_step = (time.perf_counter() - started) / k
-            self._step_seconds += 0.2 * (per_step - self._step_seconds)
-            n -= k
-            self._after_steps(k)
-            if lrn.t in self._plan:
-                self._carry_out(self._plan.pop(lrn.t))
-                if not self._running:
-                    return
+    def _learn(self, n: int, resume: bool = False) -> None:
+        """Take n steps by the plan, through its evaluations and changes (lock held). `resume`: past
+        a stop of the plan (the Step button), not past its end."""
+        if resume:
+            self._driver.resume()
+        steps = self._driver.train(n)
+        if steps:
+            self._after_steps(steps)
+        if self._driver.error is not None or self._driver.stopped:
+            self._stopped(self._driver.error)
+
+    def _stopped(self, error: str | None = None) -> None:
+        """The plan ended or stopped, or an error stopped learning (lock held)."""
+        self._running = False
+        plan = self._driver.plan
+        if error is not None:
+            self._message = f"learning stopped: {error}"
+        elif plan.name == "book" and self.learner.t >= plan.steps:
+            self._message = "book run done: " + self.history.summary(plan.quoted)
+        else:
+            self._message = f"paused at step {self.learner.t}, as planned"
+        if error is not None or (plan.steps is not None and self.learner.t >= plan.steps):
+            self._follow_plan(Plan(eval_every=self.eval_every))  # Run goes on from here, open-ended
+
+    @property
+    def _throttled(self) -> bool:
+        """Running as fast as it goes without a plan: evaluations for the plot no more often than it
+        can show them (EVAL_PERIOD, and every 1000 steps): each costs as much as a few steps."""
+        return self._running and self._speed is None and self._driver.plan.open_ended
+
+    def _wants_evaluation(self, t: int) -> bool:
+        return not self._throttled or self._throttle(t)
 
     def _after_steps(self, k: int = 1) -> None:
         self._total += k
-        now = time.perf_counter()
-        self._done.append((now, self._total))
-        t = self.learner.t
+        self._done.append((time.perf_counter(), self._total))
         self._announce_alarms()
-        # Every eval_every steps, but when running as fast as it goes no more often than the plot
-        # can show it (EVAL_PERIOD): each evaluation costs as much as a few learning steps. The
-        # book run (a plan is set) measures every eval_every steps, like Fig. 11.7.
-        throttled = self._running and self._speed is None and not self._plan
-        if t % self.eval_every == 0 and (not throttled or t % 1000 == 0 or now - self._eval_time >= EVAL_PERIOD):
-            self._evaluate()
 
     def _announce_alarms(self) -> None:
         """Mark and say when fast re-learning noticed a change in the network shown (lock held)."""
@@ -621,28 +617,30 @@ class Session:
                 self.history.mark(step, "noticed")
                 self._message = alarm_text(rl, 0, step)
 
-    def _carry_out(self, event: str) -> None:
-        if event == "extend":
-            self.learner.extend_last_segment()
-            self._arm_changed("extend")
-        elif event == "pause":
-            self._running = False
-            self._message = "book run done: " + self.history.summary((6000, BOOK_EXTEND_AT, BOOK_END))
+    def _on_event(self, event: Event) -> None:
+        """The driver's hook: the plan changed the world (or stopped) at this step (lock held)."""
+        self._changed(event.kind, event.at)
+
+    def _changed(self, kind: str, t: int) -> None:
+        """Mark a change of the world on the plot; an arm change redraws the arm (lock held)."""
+        if kind in ("extend", "restore"):
+            self._arm_version += 1
+            self.history.mark(t, kind)
+        elif kind == "shift":
+            self.history.mark(t, "camera")
 
     def _arm_changed(self, kind: str) -> None:
-        self._arm_version += 1
-        self.history.mark(self.learner.t, kind)
-        self._evaluate()
+        self._changed(kind, self.learner.t)
+        self._driver.evaluate()
 
     def _camera_changed(self, message: str) -> None:
-        self.history.mark(self.learner.t, "camera")
+        self._changed("shift", self.learner.t)
         self._message = message
-        self._evaluate()
+        self._driver.evaluate()
 
-    def _evaluate(self) -> None:
-        self._eval_time = time.perf_counter()
-        err = positioning_error(self.learner, corrections=1, targets=self._eval_targets)[0]
-        self.history.add(self.learner.t, float(err[0]), float(err[1]))
+    def _evaluate(self, learner: Learner) -> None:
+        """The driver's evaluation hook: a point of the error plot (vmc.protocol.Driver)."""
+        self.history.add(*evaluation(learner, self.eval_targets))
 
     def _rate(self) -> float:
         if not self._running or len(self._done) < 2:
@@ -682,7 +680,3 @@ def check_seed(seed) -> int:
         raise ConfigError(f"seed must be in 0..{SEED_MAX}, got {int(seed)}")
     return int(seed)
 
-
-def learn_at(learner: Learner, x: np.ndarray) -> None:
-    """One learning step with the target at x."""
-    learner.learn_at(x)

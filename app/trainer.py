@@ -11,21 +11,23 @@ every message a pickled tuple; both ends are this app, nothing else can connect)
 
     session -> trainer
       ("load", generation, map bytes)      a new network (Reset, Load, robot, seed): rebuild it
-      ("run", epoch, state, plan)          continue from `state` (vmc.persistence.live_state)
+      ("run", epoch, state, run)           continue from `state` (vmc.persistence.live_state)
       ("pause", epoch)                     stop and answer with the state
       ("quit",)
     trainer -> session
-      ("state", epoch, state, steps, why)  published while running: why is "tick", "stop" (the
-                                           plan's next event is due), "paused" or
-                                           "error: <one line>" (training stopped itself)
+      ("state", epoch, state, news, why)   published while running: why is "tick", "stop" (the
+                                           plan ended or stopped), "paused" or "error: <one
+                                           line>" (training stopped itself); news lists what
+                                           happened since the last: ("eval", t, gross, corrected)
+                                           and ("event", t, kind)
       ("ready",)                           once, when its imports are done
       ("loaded", generation) / ("failed", generation, message)
 
-`plan` holds the speed (steps/s or None), the batch length in seconds, the steps at which to
-stop (the "Reproduce the book" events), the evaluation period in steps, whether every evaluation
-step is wanted (the book run), and how often to publish. A state is published at an evaluation
-step when the session will evaluate it (every `eval_every` steps in the book run, every 1000, or
-when `eval_seconds` have passed), and otherwise at least every `publish_seconds` for the display.
+`run` holds the plan (vmc.protocol.Plan: the "Reproduce the book" events, a stop), the speed
+(steps/s or None), the batch length in seconds, how many targets an evaluation draws, whether
+evaluations are throttled (running as fast as it goes: at most every `eval_seconds`, and every
+1000 steps), and how often to publish. The evaluations for the plot are made here, on the
+learner's own evaluation generators, and travel with the state; so do the plan's changes.
 """
 
 from __future__ import annotations
@@ -72,72 +74,75 @@ def _serve(conn) -> None:
                 conn.send(("failed", gen, f"{type(exc).__name__}: {exc}".splitlines()[0]))
             continue
         if kind == "pause":  # not running: answer at once
-            conn.send(("state", msg[1], None if learner is None else live_state(learner), 0, "paused"))
+            conn.send(("state", msg[1], None if learner is None else live_state(learner), [], "paused"))
             continue
         if kind != "run":
             continue
-        _, epoch, state, plan = msg
+        _, epoch, state, run = msg
         if learner is None:
-            conn.send(("state", epoch, None, 0, "error: the learner process has no network (its load failed)"))
+            conn.send(("state", epoch, None, [], "error: the learner process has no network (its load failed)"))
             continue
         set_live_state(learner, state)
-        pending = _train(conn, learner, epoch, plan, live_state, timing)
+        pending = _train(conn, learner, epoch, run, live_state, timing)
 
 
-def _train(conn, learner, epoch: int, plan: dict, live_state, timing: dict):
-    """Train until paused, a plan event, or an error; return the message that ended it (or None)."""
-    speed, batch_seconds = plan["speed"], plan["batch_seconds"]
-    stops = sorted(t for t in plan["stops"] if t > learner.t)
-    eval_every, every_eval = plan["eval_every"], plan["every_eval"]
-    eval_seconds, publish_seconds = plan["eval_seconds"], plan.get("publish_seconds", PUBLISH_SECONDS)
-    published_t = learner.t
-    last_publish = last_eval = time.perf_counter()
+def _train(conn, learner, epoch: int, run: dict, live_state, timing: dict):
+    """Train by the run's plan until paused, its end or stop, or an error; return the message
+    that ended it (or None). The training itself is vmc.protocol.Driver's."""
+    from vmc.protocol import Driver, Throttle
+
+    speed, batch_seconds = run["speed"], run["batch_seconds"]
+    publish_seconds = run.get("publish_seconds", PUBLISH_SECONDS)
+    news = []  # evaluations and changes since the last state sent
+    last_publish = time.perf_counter()
 
     def publish(why: str) -> None:
-        nonlocal published_t, last_publish
-        conn.send(("state", epoch, live_state(learner), learner.t - published_t, why))
-        published_t, last_publish = learner.t, time.perf_counter()
+        nonlocal last_publish
+        conn.send(("state", epoch, live_state(learner), list(news), why))
+        news.clear()
+        last_publish = time.perf_counter()
 
+    def evaluate(lrn) -> None:
+        news.append(("eval",) + evaluation(lrn, run["eval_targets"]))
+        publish("tick")
+
+    driver = Driver(learner, run["plan"], evaluate=evaluate, stop_on_divergence=True,
+                    on_event=lambda event: news.append(("event", learner.t, event.kind)),
+                    wants_evaluation=Throttle(run["eval_seconds"]) if run["throttle"] else None)
+    driver.step_seconds = timing["step_seconds"]
     while True:
-        if speed is None:
-            batch = max(1, int(batch_seconds / timing["step_seconds"]))
-        else:
-            batch = max(1, int(round(speed * 0.05)))
-        n, started = batch, time.perf_counter()
-        while n > 0:  # a batch, cut at evaluation steps and plan events
-            to_eval = eval_every - learner.t % eval_every
-            k = min(n, to_eval, (stops[0] - learner.t) if stops else n)
-            t0 = time.perf_counter()
-            try:
-                learner.step(k)
-                learner.check()
-            except (ArithmeticError, RuntimeError) as exc:  # vmc.DivergenceError is a RuntimeError
-                publish(f"error: {exc}".splitlines()[0])
-                return None
-            except Exception as exc:  # a bug: report it in one line rather than hang the session
-                publish(f"error: {type(exc).__name__}: {exc}".splitlines()[0])
-                traceback.print_exc()
-                return None
-            timing["step_seconds"] += 0.2 * ((time.perf_counter() - t0) / k - timing["step_seconds"])
-            n -= k
-            now = time.perf_counter()
-            if stops and learner.t >= stops[0]:
-                publish("stop")
-                return None
-            if learner.t % eval_every == 0 and (every_eval or learner.t % 1000 == 0 or now - last_eval >= eval_seconds):
-                last_eval = now
-                publish("tick")
+        batch = driver.batch(batch_seconds) if speed is None else max(1, int(round(speed * 0.05)))
+        started = time.perf_counter()
+        try:
+            driver.train(batch)
+        except Exception as exc:  # a bug: report it in one line rather than hang the session
+            publish(f"error: {type(exc).__name__}: {exc}".splitlines()[0])
+            traceback.print_exc()
+            return None
+        timing["step_seconds"] = driver.step_seconds
+        if driver.error is not None:
+            publish(f"error: {driver.error}")
+            return None
+        if driver.stopped:
+            publish("stop")
+            return None
         if time.perf_counter() - last_publish >= publish_seconds:
             publish("tick")
         # Between batches: a pause (or any other message) ends the run; pace a limited speed.
         wait = 0.0 if speed is None else max(0.0, batch / speed - (time.perf_counter() - started))
         if conn.poll(wait):
             msg = conn.recv()
-            if msg[0] == "pause":
-                publish("paused")
-                return None
-            publish("paused")  # anything else while running: stop, say where, then handle it
-            return msg
+            publish("paused")  # a pause, or anything else while running: stop, say where, then handle it
+            return None if msg[0] == "pause" else msg
+
+
+def evaluation(learner, n_targets: int) -> tuple[int, float, float]:
+    """(step, gross error, error after one correction) of network 0, on `n_targets` fresh targets
+    from its own evaluation generator: a point of the app's error plot."""
+    from vmc import positioning_error
+
+    err = positioning_error(learner, n_targets, corrections=1)[0]
+    return learner.t, float(err[0]), float(err[1])
 
 
 def cpu_seconds(pid: int) -> float:

@@ -55,7 +55,7 @@ def test_step_advances_by_one(app):
 def test_run_and_pause(app):
     click(app.panel.run_button)
     t = app.session.learner.t
-    assert wait_for(lambda: app.session.learner.t > t + 50)
+    assert wait_for(lambda: app.session.learner.t > t + 50, timeout=30)  # the learner process starts first
     click(app.panel.pause_button)
     time.sleep(0.05)
     t = app.session.learner.t

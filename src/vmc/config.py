@@ -8,34 +8,15 @@ exists. The defaults are the book's set-up (SPEC.md §1-4) with the init that co
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Sequence
 
 import numpy as np
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from .checks import ConfigError, number
 from .neural_gas import GasConfig
 from .relearn import RelearnConfig
 from .sensors import SensorModel
-
-
-class ConfigError(ValueError):
-    """An impossible configuration value; the message names the field and the allowed range."""
-
-
-def _number(name: str, value, *, minimum: float | None = None, positive: bool = False,
-            integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
-    if integer and int(value) != value:
-        raise ConfigError(f"{name} must be a whole number, got {value!r}")
-    if positive and not value > 0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {value!r}")
-    return int(value) if integer else float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,9 +32,9 @@ class Schedule:
     name: str = "schedule"
 
     def __post_init__(self):
-        object.__setattr__(self, "initial", _number(f"{self.name} initial", self.initial, minimum=0))
-        object.__setattr__(self, "final", _number(f"{self.name} final", self.final, minimum=0))
-        object.__setattr__(self, "t_max", _number(f"{self.name} t_max", self.t_max, positive=True))
+        object.__setattr__(self, "initial", number(f"{self.name} initial", self.initial, minimum=0))
+        object.__setattr__(self, "final", number(f"{self.name} final", self.final, minimum=0))
+        object.__setattr__(self, "t_max", number(f"{self.name} t_max", self.t_max, positive=True))
         if (self.initial == 0) != (self.final == 0):
             raise ConfigError(
                 f"{self.name}: initial and final must both be > 0, or both 0 (got {self.initial}, {self.final})"
@@ -199,11 +180,11 @@ class InitConfig:
         if self.kind not in INIT_KINDS:
             raise ConfigError(f"unknown init kind {self.kind!r}; choose one of {list(INIT_KINDS)}")
         if self.a_range is not None:
-            object.__setattr__(self, "a_range", _number("init a_range", self.a_range, minimum=0))
+            object.__setattr__(self, "a_range", number("init a_range", self.a_range, minimum=0))
         for field in ("theta_low", "theta_high"):
             value = getattr(self, field)
             if value is not None:
-                object.__setattr__(self, field, tuple(_number(f"init {field}", v) for v in value))
+                object.__setattr__(self, field, tuple(number(f"init {field}", v) for v in value))
 
     @property
     def a_scale(self) -> float:
@@ -261,28 +242,28 @@ class Config:
         shape = tuple(self.lattice_shape)
         if len(shape) != 3:
             raise ConfigError(f"lattice_shape must have 3 sizes, got {self.lattice_shape!r}")
-        shape = tuple(_number("lattice_shape", n, minimum=1, integer=True) for n in shape)
+        shape = tuple(number("lattice_shape", n, minimum=1, integer=True) for n in shape)
         object.__setattr__(self, "lattice_shape", shape)
         seeds = (self.seeds,) if isinstance(self.seeds, (int, np.integer)) else tuple(self.seeds)
         if not seeds:
             raise ConfigError("seeds must hold at least one seed")
-        seeds = tuple(_number("seed", s, minimum=0, integer=True) for s in seeds)
+        seeds = tuple(number("seed", s, minimum=0, integer=True) for s in seeds)
         object.__setattr__(self, "seeds", seeds)
-        object.__setattr__(self, "min_delta_v", _number("min_delta_v", self.min_delta_v, minimum=0))
+        object.__setattr__(self, "min_delta_v", number("min_delta_v", self.min_delta_v, minimum=0))
         if self.metric not in METRICS:
             raise ConfigError(f"unknown metric {self.metric!r}; choose one of {list(METRICS)}")
         if self.max_theta_step is not None:
             object.__setattr__(self, "max_theta_step",
-                               _number("max_theta_step", self.max_theta_step, positive=True))
-        object.__setattr__(self, "extension", _number("extension", self.extension))
+                               number("max_theta_step", self.max_theta_step, positive=True))
+        object.__setattr__(self, "extension", number("extension", self.extension))
         if self.null_space not in NULL_SPACE_MODES:
             raise ConfigError(f"unknown null_space {self.null_space!r}; choose one of {list(NULL_SPACE_MODES)}")
         for field in ("null_space_gain", "midrange_gain"):
-            value = _number(field, getattr(self, field), minimum=0)
+            value = number(field, getattr(self, field), minimum=0)
             if value > 1:
                 raise ConfigError(f"{field} must lie in [0, 1], got {value}")
             object.__setattr__(self, field, value)
-        object.__setattr__(self, "null_space_explore", _number("null_space_explore", self.null_space_explore, minimum=0))
+        object.__setattr__(self, "null_space_explore", number("null_space_explore", self.null_space_explore, minimum=0))
         if self.sensors is not None:
             sensors = tuple(self.sensors)
             if len(sensors) != 2 or not all(x is None or isinstance(x, SensorModel) for x in sensors):

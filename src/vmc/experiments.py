@@ -21,10 +21,12 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from .checks import ExperimentError
 from .config import BOX_EDGE_PAIRS, Config
 from .evaluation import positioning_error
 from .lattice import lattice_edges
 from .learner import Learner
+from .protocol import Driver, Plan
 
 CSV_COLUMNS = ("step", "seed", "extended", "error_gross", "error_corr1", "error_corr2")
 ERROR_NAMES = ("gross", "corr1", "corr2")
@@ -35,10 +37,6 @@ BOOK_VALUES = (
     (6000, 0.0004, "book: ≈0.06 % after 6000 steps"),
     (7000, 0.007, "book: ≈1 % right after the extension"),
 )
-
-
-class ExperimentError(ValueError):
-    """An impossible experiment setting (e.g. an extension step beyond the run)."""
 
 
 @dataclasses.dataclass
@@ -138,10 +136,7 @@ class Curve:
 
 def evaluation_steps(steps: int, eval_every: int, extend_at: int | None) -> list[int]:
     """Steps at which the error is measured: 0, every `eval_every`, the extension step, the end."""
-    points = set(range(0, steps + 1, eval_every)) | {steps}
-    if extend_at is not None:
-        points.add(extend_at)
-    return sorted(points)
+    return Plan.book(steps, extend_at, eval_every).evaluation_steps()
 
 
 def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000, eval_every: int = 100,
@@ -166,19 +161,12 @@ def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000,
     learner = learner if learner is not None else Learner(config)
     out_step, out_ext, out_err = [], [], []
 
-    def measure():
+    def measure(learner):
         out_step.append(learner.t)
         out_ext.append(learner.extended)
         out_err.append(positioning_error(learner, eval_targets, corrections=2))
 
-    for t in evaluation_steps(steps, eval_every, extend_at):
-        learner.step(t - learner.t)
-        if progress is not None:
-            progress(learner.t, steps)
-        measure()
-        if t == extend_at:
-            learner.extend_last_segment()
-            measure()
+    Driver(learner, Plan.book(steps, extend_at, eval_every), evaluate=measure, progress=progress).run()
     diverged_at = getattr(learner, "diverged_at", None)
     return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
                  extend_at, time.perf_counter() - started,
@@ -253,9 +241,6 @@ def figure_states(config: Config, stages: Sequence[int] = (0, 2000, 6000), netwo
     if not 0 <= network < learner.K:
         raise ExperimentError(f"network {network} out of range (the learner holds {learner.K})")
     states = []
-    for t in stages:
-        learner.step(t - learner.t)
-        if progress is not None:
-            progress(learner.t, stages[-1])
-        states.append(figure_state(learner, network, delta))
+    Driver(learner, Plan(stages[-1], eval_every=None, evaluations=tuple(stages)), progress=progress,
+           evaluate=lambda lrn: states.append(figure_state(lrn, network, delta))).run()
     return states

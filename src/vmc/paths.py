@@ -19,6 +19,7 @@ import numpy as np
 
 from .config import Config
 from .learner import Learner
+from .protocol import Driver, Plan
 
 
 @dataclasses.dataclass
@@ -184,7 +185,7 @@ def path_test(config: Config, steps: int = 6000, n_points: int = 50, corrections
     out/path_<arm>.png.
     """
     learner = learner if learner is not None else Learner(config)
-    learner.step(max(0, steps - learner.t))
+    Driver(learner, Plan(max(steps, learner.t), eval_every=None)).run()
     traces = [trace_diagonal(learner, n_points, k, corrections) for k in range(learner.K)]
     smooth = [smoothness(tr.thetas, tr.targets) for tr in traces]
     picture = None

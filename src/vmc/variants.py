@@ -23,8 +23,10 @@ import numpy as np
 
 from .config import Config, ConfigError
 from .evaluation import positioning_error
-from .experiments import Curve, ExperimentError
+from .checks import ExperimentError
+from .experiments import Curve
 from .learner import Learner
+from .protocol import Driver, Event, Plan
 from .relearn import RelearnConfig
 from .sensors import parse_sensor
 
@@ -36,7 +38,8 @@ NODE_SHAPES = {336: (7, 12, 4), 168: (6, 7, 4), 100: (5, 5, 4), 50: (5, 5, 2), 2
 @dataclasses.dataclass(frozen=True)
 class Change:
     """A sudden change of the world after `at` steps: "extend" the last segment by `extension`, or
-    "shift" camera `camera` (1 or 2) by `shift` = (dx, dy, dz, yaw_deg, pitch_deg); "none" for none."""
+    "shift" camera `camera` (1 or 2) by `shift` = (dx, dy, dz, yaw_deg, pitch_deg); "none" for none.
+    The change itself is a `vmc.protocol.Event` (`event`)."""
 
     kind: str = "extend"
     at: int = 7000
@@ -47,29 +50,22 @@ class Change:
     def __post_init__(self):
         if self.kind not in CHANGE_KINDS:
             raise ExperimentError(f"unknown change {self.kind!r}; choose one of {list(CHANGE_KINDS)}")
-        if self.camera not in (1, 2):
-            raise ExperimentError(f"camera must be 1 or 2, got {self.camera}")
-        shift = tuple(float(x) for x in self.shift)
-        if len(shift) != 5 or not np.all(np.isfinite(shift)):
-            raise ExperimentError(f"shift must be 5 finite numbers dx,dy,dz,yaw_deg,pitch_deg, got {self.shift!r}")
-        object.__setattr__(self, "shift", shift)
-        if self.kind != "none" and self.at < 1:
-            raise ExperimentError(f"change step must be >= 1, got {self.at}")
+        event = self.event  # checks the step, camera and shift
+        if event is not None:
+            object.__setattr__(self, "shift", event.shift)
+
+    @property
+    def event(self) -> Event | None:
+        if self.kind == "none":
+            return None
+        return Event(self.at, self.kind, self.camera, self.shift, self.extension)
 
     def apply(self, learner: Learner) -> None:
-        if self.kind == "extend":
-            learner.extend_last_segment(self.extension)
-        elif self.kind == "shift":
-            learner.world.shift_camera(self.camera - 1, *self.shift)
+        if self.event is not None:
+            self.event.apply(learner)
 
     def describe(self) -> str:
-        if self.kind == "extend":
-            return f"last segment lengthened after {self.at} steps"
-        if self.kind == "shift":
-            dx, dy, dz, yaw, pitch = self.shift
-            return (f"camera {self.camera} moved by ({dx:g}, {dy:g}, {dz:g}), turned {yaw:g}° yaw, {pitch:g}° pitch "
-                    f"after {self.at} steps")
-        return "no change"
+        return "no change" if self.event is None else self.event.describe()
 
 
 def parse_shift(text: str) -> tuple[float, ...]:
@@ -139,26 +135,16 @@ def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), 
         raise ExperimentError(f"change step {at} lies outside the run (1..{steps})")
     started = time.perf_counter()
     learner = Learner(config)
-    points = set(range(0, steps + 1, eval_every)) | {steps}
-    if at is not None:
-        points |= set(range(at, min(steps, at + dense_span) + 1, dense_every))
     out_step, out_changed, out_err = [], [], []
-    changed = False
+    changed = []
 
-    def measure():
+    def measure(learner):
         out_step.append(learner.t)
-        out_changed.append(changed)
+        out_changed.append(bool(changed))
         out_err.append(positioning_error(learner, eval_targets, corrections=2))
 
-    for t in sorted(points):
-        learner.step(t - learner.t)
-        if progress is not None:
-            progress(learner.t, steps)
-        measure()
-        if t == at:
-            change.apply(learner)
-            changed = True
-            measure()
+    plan = Plan.change(steps, change.event, eval_every, dense_every, dense_span)
+    Driver(learner, plan, evaluate=measure, on_event=changed.append, progress=progress).run()
     curve = Curve(np.array(out_step), np.array(out_changed), np.array(out_err), tuple(config.seeds), at,
                   time.perf_counter() - started, tuple(int(d) for d in learner.diverged_at))
     alarms = [] if learner.relearn is None else [(config.seeds[k], t) for k, t in learner.relearn.alarms]

@@ -7,6 +7,8 @@ effector). Positions in 3-D, segment lengths and camera poses serve evaluation a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .cameras import StereoPair
@@ -15,6 +17,7 @@ from .robot import ArmModel
 
 
 _FEW = 64  # up to this many configurations, World.move uses the fused arm-and-camera map
+NUDGE_MAX_DEG = 30.0  # one camera shift turns a camera by at most this much
 
 
 class World:
@@ -87,10 +90,27 @@ class World:
 
     def shift_camera(self, index: int, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0,
                      yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> StereoPair:
-        """Move camera `index` (0 or 1) by (dx, dy, dz) and turn it (PinholeCamera.moved); cumulative."""
+        """Move camera `index` (0 or 1) by (dx, dy, dz) and turn it (PinholeCamera.moved); cumulative.
+
+        Refused (ValueError, one line; nothing changes) for non-finite values, a move longer than
+        the work space, a turn of more than NUDGE_MAX_DEG, or a pose that loses sight of the box.
+        """
+        values = (dx, dy, dz, yaw_deg, pitch_deg)
+        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                   and math.isfinite(v) for v in values):
+            raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
         if index not in (0, 1):
-            raise ValueError(f"camera index must be 0 or 1, got {index}")
-        self.cameras = self.cameras.replaced(index, self.cameras.cameras[index].moved(dx, dy, dz, yaw_deg, pitch_deg))
+            raise ValueError(f"camera must be 1 or 2, got {index + 1}")
+        limit, moved_by = self.workspace.length, float(np.linalg.norm([dx, dy, dz]))
+        if moved_by > limit:
+            raise ValueError(f"a nudge moves a camera by at most {limit:g} (the work space's size), got {moved_by:.4g}")
+        if max(abs(yaw_deg), abs(pitch_deg)) > NUDGE_MAX_DEG:
+            raise ValueError(f"a nudge turns a camera by at most {NUDGE_MAX_DEG:g}°, got yaw {yaw_deg:g}°, "
+                             f"pitch {pitch_deg:g}°")
+        moved = self.cameras.cameras[index].moved(*values)
+        if not np.all(moved.in_front(self.workspace.corners())):
+            raise ValueError(f"camera {index + 1} would not see the whole work space there; nudge it less")
+        self.cameras = self.cameras.replaced(index, moved)
         return self.cameras
 
     @property
