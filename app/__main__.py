@@ -16,6 +16,8 @@ import os
 import sys
 from pathlib import Path
 
+from vmc.checks import first_line
+
 from .session import ROBOTS, SEED_MAX
 
 PROG = "python -m app"
@@ -103,8 +105,7 @@ def main(argv=None) -> None:
     try:
         custom = custom_robot(args)
     except (ValueError, OSError) as exc:  # ConfigError and RobotModelError are ValueErrors
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"{PROG}: error: {text}", file=sys.stderr)
+        print(f"{PROG}: error: {first_line(exc)}", file=sys.stderr)
         raise SystemExit(2) from None
     robots = dict([custom]) if custom else None
     robot = args.robot or (custom[0] if custom else "arm3")

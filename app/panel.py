@@ -23,6 +23,8 @@ import numpy as np
 import viser
 
 from vmc import ConfigError
+from vmc.checks import first_line as _first_line
+from vmc.config import BOOK_LENGTH
 from vmc.persistence import MapFileError, list_maps, safe_map_path
 
 from .picture import picture_size, render
@@ -227,9 +229,9 @@ class Panel:
                                                                             (np.array(ws.low) + ws.high) / 2)
         # A view-only page has no gizmo to drag (transform controls cannot be disabled in viser).
         self.drag = self.server.scene.add_transform_controls(
-            "/drag", scale=0.12 * ws.length / 0.7, disable_rotations=True, position=start, line_width=2.0,
+            "/drag", scale=0.12 * ws.length / BOOK_LENGTH, disable_rotations=True, position=start, line_width=2.0,
             visible=not self.view_only, disable_axes=self.view_only, disable_sliders=self.view_only)
-        self.server.scene.add_icosphere("/drag/ball", radius=0.01 * ws.length / 0.7, color=(230, 30, 40))
+        self.server.scene.add_icosphere("/drag/ball", radius=0.01 * ws.length / BOOK_LENGTH, color=(230, 30, 40))
         self._on_update(self.reach_toggle,
                         lambda e: None if self._quiet else self.reach_to(self.drag.position if e.target.value else None))
         self._on_update(self.drag, lambda e: self.reach_to(e.target.position))
@@ -404,11 +406,6 @@ class Panel:
             self._syncing = False
         self._synced_schedules = snap.schedules
         self._synced = synced
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def status_line(snap, error: str = "") -> str:

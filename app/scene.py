@@ -29,7 +29,7 @@ def box_edges(low, high) -> np.ndarray:
     return WorkSpace(tuple(low), tuple(high)).edges()
 
 
-BOOK_LENGTH = 0.7  # the book's work space's longest edge: other scenes scale the drawing by length / this
+BOOK_LENGTH = WorkSpace().length  # the book's box's longest edge (0.7): other scenes scale the drawing by length / this
 
 
 class CameraPlane:

@@ -16,6 +16,8 @@ import time
 import numpy as np
 import viser
 
+from vmc.config import BOOK_LENGTH
+
 from .panel import Panel
 from .scene import Scene
 from .session import Session
@@ -47,7 +49,7 @@ class App:
         lrn = self.session.learner
         ws = lrn.config.workspace
         # The book's view of the book's box; another box is seen the same way, scaled to its size.
-        centre, scale = (np.asarray(ws.low) + ws.high) / 2, ws.length / 0.7
+        centre, scale = (np.asarray(ws.low) + ws.high) / 2, ws.length / BOOK_LENGTH
         book_centre = np.array([0.3, 0.0, 0.115])
         self.server.initial_camera.position = tuple(centre + scale * (np.array([1.05, -0.85, 0.62]) - book_centre))
         self.server.initial_camera.look_at = tuple(centre + scale * (np.array([0.32, 0.08, 0.1]) - book_centre))

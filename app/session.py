@@ -34,6 +34,7 @@ from vmc import Config, ConfigError, Learner, Schedules
 from vmc.paths import smoothness, trace_diagonal
 from vmc.persistence import load_learner, map_networks, save_learner, set_live_state
 from vmc.protocol import Driver, Event, Plan, Throttle
+from vmc.schedules import SCHEDULE_NAMES as SCHEDULE_FIELDS
 
 from .history import ErrorHistory
 from .learner_link import LearnerLink
@@ -46,7 +47,6 @@ SEED_MAX = 2**32 - 1
 SENSOR_KINDS = ("ideal", "center", "centroid", "exact")
 _SENSOR_WORDS = {"center": "pixel centres", "centroid": "sub-pixel centroids", "exact": "no pixel grid"}
 INPUT_MAPS = ("lattice", "gas")
-SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
 EVAL_PERIOD = 0.2  # s: at most this often an evaluation for the live plot while running fast
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
 

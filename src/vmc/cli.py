@@ -13,14 +13,17 @@ import os
 import sys
 import time
 
+from .checks import first_line
+from .schedules import SCHEDULE_NAMES
+
 EXIT_USAGE = 2
 
-SCHEDULE_FLAGS = (
-    ("eps", "ε, step size of w (input map)"),
-    ("eps_out", "ε', step size of θ and A (output maps)"),
-    ("sigma", "σ, neighbourhood width for w"),
-    ("sigma_out", "σ', neighbourhood width for θ and A (0 and 0: no cooperation)"),
-)
+SCHEDULE_HELP = {
+    "eps": "ε, step size of w (input map)",
+    "eps_out": "ε', step size of θ and A (output maps)",
+    "sigma": "σ, neighbourhood width for w",
+    "sigma_out": "σ', neighbourhood width for θ and A (0 and 0: no cooperation)",
+}
 
 
 class UsageError(Exception):
@@ -128,7 +131,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="the literal rules of the text: --init book --metric euclidean --max-theta-step 0 "
                         "--null-space none")
     s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), SPEC.md §4")
-    for name, what in SCHEDULE_FLAGS:
+    for name, what in ((n, SCHEDULE_HELP[n]) for n in SCHEDULE_NAMES):
         flag = name.replace("_", "-")
         s.add_argument(f"--{flag}-initial", type=_float, default=None, metavar="X", help=f"{what}: initial value")
         s.add_argument(f"--{flag}-final", type=_float, default=None, metavar="X", help=f"{what}: final value")
@@ -261,7 +264,7 @@ def config_from_args(args, seeds: tuple[int, ...]):
     from .config import Config, InitConfig, Schedules
 
     values = {}
-    for name, _ in SCHEDULE_FLAGS:
+    for name in SCHEDULE_NAMES:
         for end in ("initial", "final"):
             value = getattr(args, f"{name}_{end}")
             if value is not None:
@@ -503,8 +506,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...
         if os.environ.get("VMC_DEBUG"):
             raise
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"vmc: error: {first} (VMC_DEBUG=1 shows the traceback)", file=sys.stderr)
+        print(f"vmc: error: {first_line(exc)} (VMC_DEBUG=1 shows the traceback)", file=sys.stderr)
         return EXIT_USAGE if isinstance(exc, ValueError) else 1
     except KeyboardInterrupt:
         print("vmc: interrupted", file=sys.stderr)

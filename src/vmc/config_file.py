@@ -28,6 +28,7 @@ from pathlib import Path
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .config import INIT_KINDS, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from .schedules import SCHEDULE_NAMES
 from .reach import auto_scene, check_scene
 from .robot import ArmModel, RobotModelError
 
@@ -39,7 +40,6 @@ except ModuleNotFoundError:  # Python 3.10
 __all__ = ["auto_scene", "check_config", "config_from_dict", "config_to_dict", "config_to_toml", "load_config",
            "merge_with_file", "scene_from_dict", "with_auto_scene"]
 
-SCHEDULE_NAMES = ("eps", "eps_out", "sigma", "sigma_out")
 SCHEMA = {
     "arm": {"urdf", "ee_link", "extension"},
     "scene": {"auto", "workspace", "camera1", "camera2"},

@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from .checks import ExperimentError
-from .config import BOX_EDGE_PAIRS, Config
+from .config import BOOK_LENGTH, BOX_EDGE_PAIRS, Config
 from .evaluation import positioning_error
 from .lattice import lattice_edges
 from .learner import Learner
@@ -55,7 +55,7 @@ class Curve:
     extend_at: int | None
     seconds: float = 0.0
     diverged_at: tuple[int, ...] | None = None  # per seed: step at which it diverged, -1 if never
-    workspace_length: float = 0.7  # the work space's longest edge (the book's: 0.7)
+    workspace_length: float = BOOK_LENGTH  # the work space's longest edge
 
     def rows(self) -> Iterable[tuple]:
         """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
@@ -126,7 +126,7 @@ class Curve:
                          "(the cameras lost the end effector); the statistics above leave those out")
         at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
         if at6000 is not None:
-            limit = 0.01 * length / 0.7  # 0.01 for the book's box, scaled with the work space
+            limit = 0.01 * length / BOOK_LENGTH  # 0.01 for the book's box, scaled with the work space
             ok = int(np.sum(at6000[:, 1] < limit))
             lines.append(f"converged (error after one correction < {limit:.3g} at step 6000): {ok} of {len(self.seeds)} seeds")
         if self.seconds:

@@ -15,11 +15,7 @@ import dataclasses
 
 import numpy as np
 
-
-def _fail(message: str):
-    from .config import ConfigError  # config imports this module; import late to avoid a cycle
-
-    raise ConfigError(message)
+from .schedules import Schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,14 +34,11 @@ class GasConfig:
     scale_with_nodes: bool = True  # λ_i, λ'_i scale with N / 336 for other node counts
 
     def __post_init__(self):
-        from .config import Schedule  # validates: finite, >= 0, both 0 or both > 0
-
+        # Schedule validates: finite, >= 0, both 0 or both > 0.
         Schedule(self.lambda_initial, self.lambda_final, name="gas lambda")
         Schedule(self.lambda_out_initial, self.lambda_out_final, name="gas lambda_out")
 
     def schedules(self, n_nodes: int, t_max: float):
-        from .config import Schedule
-
         f = n_nodes / 336 if self.scale_with_nodes else 1.0
         lam = Schedule(self.lambda_initial * f if self.lambda_initial else 0.0,
                        self.lambda_final if self.lambda_initial else 0.0, t_max, "gas lambda")

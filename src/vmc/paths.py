@@ -110,12 +110,9 @@ def smoothness(thetas: np.ndarray, targets: np.ndarray | None = None) -> Smoothn
 def plot_stroboscope(learner: Learner, trace: PathTrace, path: str | os.PathLike, every: int = 1,
                      title: str | None = None) -> None:
     """Draw the arm at every `every`-th path point over one another (Fig. 11.10): 3-D and in the arm's plane."""
-    try:
-        import matplotlib
-    except ImportError:
-        raise RuntimeError("pictures need matplotlib: pip install 'vmc[figures]'") from None
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import _pyplot
+
+    plt, _ = _pyplot()
 
     arm = learner.world.arm
     shown = trace.thetas[::every]
@@ -125,10 +122,8 @@ def plot_stroboscope(learner: Learner, trace: PathTrace, path: str | os.PathLike
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
     colours = plt.get_cmap("viridis")(np.linspace(0, 1, len(shown)))
-    corners = learner.config.workspace.corners()
-    edges = [(i, i | (1 << a)) for i in range(8) for a in range(3) if not i & (1 << a)]
-    for a, b in edges:
-        ax3.plot(*corners[[a, b]].T, color="0.6", lw=0.7)
+    for edge in learner.config.workspace.edges():
+        ax3.plot(*edge.T, color="0.6", lw=0.7)
     for pts, c in zip(joints, colours):
         ax3.plot(*pts.T, color=c, lw=1.2, alpha=0.8)
     ax3.plot(*trace.targets[[0, -1]].T, color="tab:red", ls="--", lw=1)

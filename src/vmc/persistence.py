@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .cameras import StereoPair
+from .checks import first_line as _first_line
 from .config import Config, ConfigError
 from .learner import Learner
 from .robot import ArmModel, RobotModelError
@@ -362,7 +363,7 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> tuple[dict, 
     except MapFileError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        detail = _first_line(exc)
         raise MapFileError(f"{path} is truncated or corrupted ({detail})") from None
     try:
         header = json.loads(str(arrays.pop("header")))
@@ -570,8 +571,3 @@ def _arm_from_text(text: str, ee_link: str, source: str | None) -> ArmModel:
     except Exception as exc:  # lxml and friends: say it is the saved URDF that is bad
         raise RobotModelError(f"the saved URDF is malformed ({_first_line(exc)})") from None
     return ArmModel.from_urdf(urdf, ee_link)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__

@@ -31,9 +31,13 @@ def _pyplot():
 
 
 def plot_curve(curve: Curve, path: str | os.PathLike, title: str | None = None,
-               workspace_length: float = 0.7) -> None:
-    """Log-scale error vs. learning steps: median over seeds, quartile band, min and max, the book's values."""
+               workspace_length: float | None = None) -> None:
+    """Log-scale error vs. learning steps: median over seeds, quartile band, min and max, the book's values.
+
+    The right axis is in % of the work space's longest edge (default: the curve's)."""
     plt, _ = _pyplot()
+    if workspace_length is None:
+        workspace_length = curve.workspace_length
     fig, ax = plt.subplots(figsize=(9, 5.5), layout="constrained")
     step = curve.step
     styles = (("after the gross move", "tab:gray"), ("after 1 correction", "tab:blue"),
@@ -65,7 +69,7 @@ def plot_curve(curve: Curve, path: str | os.PathLike, title: str | None = None,
     ax.set_ylabel("mean positioning error (length units)")
     right = ax.secondary_yaxis("right", functions=(lambda x: 100 * x / workspace_length,
                                                    lambda p: p * workspace_length / 100))
-    right.set_ylabel("% of the work space (0.7)")
+    right.set_ylabel(f"% of the work space ({workspace_length:.4g})")
     ax.grid(True, which="both", alpha=0.25)
     ax.legend(loc="lower left", fontsize=8)
     ax.set_title(title or f"Positioning error, {len(curve.seeds)} seed(s), {curve.errors.shape[0]} evaluations")

@@ -67,24 +67,16 @@ import math
 
 import numpy as np
 
+from .checks import ConfigError, number
+
 
 def _fail(message: str):
-    from .config import ConfigError  # config imports this module; import late to avoid a cycle
-
     raise ConfigError(message)
 
 
 def _positive(name, value, integer=False, minimum=None):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        _fail(f"relearn {name} must be a finite number, got {value!r}")
-    if integer and int(value) != value:
-        _fail(f"relearn {name} must be a whole number, got {value!r}")
-    if minimum is not None and value < minimum:
-        _fail(f"relearn {name} must be >= {minimum}, got {value!r}")
-    if minimum is None and not value > 0:
-        _fail(f"relearn {name} must be > 0, got {value!r}")
-    return int(value) if integer else float(value)
+    """A relearn setting: > 0, or >= `minimum` if given."""
+    return number(f"relearn {name}", value, integer=integer, minimum=minimum, positive=minimum is None)
 
 
 # How the winner's ΔA reaches node r: as the same linear map of joint space applied to r's own

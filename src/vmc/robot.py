@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import first_line as _first_line
+
 ROBOTS_DIR = Path(os.environ.get("VMC_ROBOTS_DIR", Path(__file__).resolve().parents[2] / "robots"))
 DEFAULT_EE_LINK = "end_effector"
 
@@ -72,11 +74,6 @@ def load_urdf(arm: str | os.PathLike):
                              mesh_dir=str(path.parent))
     except Exception as exc:
         raise RobotModelError(f"malformed URDF {path}: {_first_line(exc)}") from None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _unit_axis(joint) -> np.ndarray:

@@ -16,30 +16,20 @@ pixels cover what it has to see (a camera that is later shifted keeps its sensor
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
+
+from .checks import ConfigError, number
 
 SENSOR_MODES = ("center", "centroid", "exact")
 
 
 def _fail(message: str):
-    from .config import ConfigError  # config imports this module; import late to avoid a cycle
-
     raise ConfigError(message)
 
 
-def _check(name: str, value, *, positive=False, minimum=None, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        _fail(f"sensor {name} must be a finite number, got {value!r}")
-    if integer and int(value) != value:
-        _fail(f"sensor {name} must be a whole number, got {value!r}")
-    if positive and not value > 0:
-        _fail(f"sensor {name} must be > 0, got {value!r}")
-    if minimum is not None and value < minimum:
-        _fail(f"sensor {name} must be >= {minimum}, got {value!r}")
-    return int(value) if integer else float(value)
+def _check(name: str, value, **limits):
+    return number(f"sensor {name}", value, **limits)
 
 
 @dataclasses.dataclass(frozen=True)
