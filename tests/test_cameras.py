@@ -30,7 +30,7 @@ def test_stereo_pair_agrees_with_each_camera():
     u = BOOK_CAMERAS.see(p)
     np.testing.assert_allclose(u[:, :2], BOOK_CAMERAS.cameras[0].project(p), atol=1e-15)
     np.testing.assert_allclose(u[:, 2:], BOOK_CAMERAS.cameras[1].project(p), atol=1e-15)
-    # The work space spans about +-0.1 in camera 1 and +-0.015 in camera 2 (SPEC.md §1).
+    # The work space spans about +-0.1 in camera 1 and +-0.015 in camera 2 (docs/model.md §1).
     assert 0.05 < np.abs(u[:, :2]).max() < 0.15
     assert 0.01 < np.abs(u[:, 2:]).max() < 0.03
 

@@ -1,4 +1,4 @@
-"""The curve protocol (SPEC.md §5) and the figure states, on small lattices so they run fast."""
+"""The curve protocol (docs/model.md §5) and the figure states, on small lattices so they run fast."""
 
 import numpy as np
 import pytest

@@ -71,7 +71,7 @@ def test_one_step_by_hand():
 @pytest.mark.parametrize("config", [Config(seeds=(4, 5)), Config.book(seeds=(4, 5))],
                          ids=["default", "book"])
 def test_each_step_matches_the_rule(config):
-    """On the real arm and cameras, every array changes as SPEC.md §3 says, for K networks."""
+    """On the real arm and cameras, every array changes as docs/model.md §3 says, for K networks."""
     learner = Learner(config.replace(lattice_shape=(4, 3, 2)))
     learner.step(50)
     for _ in range(5):

@@ -45,7 +45,7 @@ def test_the_world_applies_the_sensors_to_everything_the_learner_sees():
     config = Config(sensors=(SensorModel(pixels=64), SensorModel(pixels=256, mode="centroid")))
     world = World.from_config(config)
     s1, s2 = world.sensors.sensors
-    # fitted to the work space's image with the margin: ±0.1 in camera 1, ±0.015 in camera 2 (SPEC §1)
+    # fitted to the work space's image with the margin: ±0.1 in camera 1, ±0.015 in camera 2 (docs/model.md §1)
     ideal = World.from_config(Config())
     pts = config.workspace.sample(np.random.default_rng(2), 500)
     u_true = ideal.look(pts)

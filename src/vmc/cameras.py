@@ -1,4 +1,4 @@
-"""Pinhole cameras (SPEC.md §1) and the stereo pair that is all the learner can see.
+"""Pinhole cameras (docs/model.md §1) and the stereo pair that is all the learner can see.
 
 A camera sits at `position`, looks at `look_at`, keeps world `up` up in its image, and maps a
 point p to u = f (x_c, y_c) / z_c, where (x_c, y_c, z_c) are p's coordinates in the camera frame

@@ -130,7 +130,7 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     r.add_argument("--book", action="store_true",
                    help="the literal rules of the text: --init book --metric euclidean --max-theta-step 0 "
                         "--null-space none")
-    s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), SPEC.md §4")
+    s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), docs/model.md §4")
     for name, what in ((n, SCHEDULE_HELP[n]) for n in SCHEDULE_NAMES):
         flag = name.replace("_", "-")
         s.add_argument(f"--{flag}-initial", type=_float, default=None, metavar="X", help=f"{what}: initial value")
@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("curve", help="learning curve of the positioning error (Fig. 11.7): curve.csv, curve.png",
                        description="Learn with several seeds in lockstep; every --eval-every steps measure the "
-                                   "mean positioning error on fresh targets with learning off (SPEC.md §5).")
+                                   "mean positioning error on fresh targets with learning off (docs/model.md §5).")
     c.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
     c.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")
     c.add_argument("--seed-base", type=_int_at_least(0), default=0, metavar="S",

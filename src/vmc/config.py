@@ -2,7 +2,7 @@
 
 Everything is a frozen dataclass that checks itself on construction, so an impossible value is
 refused with a one-line `ConfigError` naming the field and the allowed range, before any state
-exists. The defaults are the book's set-up (SPEC.md §1-4) with the init that converges.
+exists. The defaults are the book's set-up (docs/model.md §1-4) with the init that converges.
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ class Config:
     # a random direction of the learned null space; what the cameras see of it teaches B_r the
     # directions the corrective moves never take (0: no extra move, B_r then goes wrong).
     null_space_explore: float = 0.05
-    # How much "extend the last segment" lengthens it (SPEC.md §1).
+    # How much "extend the last segment" lengthens it (docs/model.md §1).
     extension: float = 0.05
     # Beyond the book (docs/beyond-the-book.md). Real cameras: one SensorModel (or None, ideal) per
     # camera, applied inside World.look/move (vmc.sensors); None: ideal pinhole images.

@@ -1,7 +1,7 @@
 """Configuration files: a TOML file -> `Config`, every field checked, and `Config` -> the same schema.
 
 The file has up to six tables; every key is optional and defaults to the book's set-up
-(SPEC.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
+(docs/model.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
 
     [arm]        urdf (a name in robots/ or a path, relative to this file), ee_link, extension
     [scene]      auto (derive box and cameras from the arm's reach), workspace = {low, high},

@@ -1,4 +1,4 @@
-"""Measuring the positioning error (SPEC.md §5): fresh targets, learning off, mean 3-D distance."""
+"""Measuring the positioning error (docs/model.md §5): fresh targets, learning off, mean 3-D distance."""
 
 from __future__ import annotations
 

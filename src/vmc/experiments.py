@@ -1,4 +1,4 @@
-"""Experiments: the learning curve of SPEC.md §5 and the learner states the book's figures show.
+"""Experiments: the learning curve of docs/model.md §5 and the learner states the book's figures show.
 
 `run_curve` is the protocol behind Fig. 11.7: learn, and every `eval_every` steps measure the
 positioning error on fresh targets with learning off; at the extension step measure just before
@@ -31,7 +31,7 @@ from .protocol import Driver, Plan
 CSV_COLUMNS = ("step", "seed", "extended", "error_gross", "error_corr1", "error_corr2")
 ERROR_NAMES = ("gross", "corr1", "corr2")
 
-# The book's values (SPEC.md §6, Fig. 11.7), for reference lines: (step, error, label).
+# The book's values (docs/model.md §6, Fig. 11.7), for reference lines: (step, error, label).
 BOOK_VALUES = (
     (100, 0.035, "book: ≈5 % after 100 steps"),
     (6000, 0.0004, "book: ≈0.06 % after 6000 steps"),
@@ -142,7 +142,7 @@ def evaluation_steps(steps: int, eval_every: int, extend_at: int | None) -> list
 def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000, eval_every: int = 100,
               eval_targets: int = 1000, progress: Callable[[int, int], None] | None = None,
               learner: Learner | None = None) -> Curve:
-    """Learn for `steps` steps with all seeds of `config` in lockstep and measure as SPEC.md §5.
+    """Learn for `steps` steps with all seeds of `config` in lockstep and measure as docs/model.md §5.
 
     `extend_at` (None or 0: never) lengthens the last segment after that many steps, measuring
     just before and just after. `progress(t, steps)` is called after each stretch of learning.

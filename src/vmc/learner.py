@@ -1,6 +1,6 @@
 """The learner: K independent lattices of local linear maps (w_r, θ_r, A_r), trained in lockstep.
 
-`Learner.step` is the 8-step rule of SPEC.md §3, written so that it can be read beside it. Every
+`Learner.step` is the 8-step rule of docs/model.md §3, written so that it can be read beside it. Every
 array has a leading network axis k (one network per seed), so 8 seeds cost one set of array
 operations. Network k draws its training targets from its own generator, so it evolves exactly
 as a run with that one seed would.
@@ -230,7 +230,7 @@ class Learner:
             f"space only {count} times (need {self.N}); can the arm reach the work space?"
         )
 
-    # --- the learning rule (SPEC.md §3) -----------------------------------------------------
+    # --- the learning rule (docs/model.md §3) -----------------------------------------------------
 
     def step(self, n: int = 1) -> None:
         """Take `n` learning steps (trial movements) in every network."""

@@ -7,7 +7,7 @@ to derive one (`auto_scene`); the learner itself never calls them.
   reaches (random poses, refined by damped least squares, so "unreachable" is precise).
 - `check_scene(arm, workspace, cameras)`: raises ConfigError (one line) for a box the arm cannot
   reach, a camera that cannot see it, or two cameras that cannot tell depth.
-- `auto_scene(arm)`: the book's box and cameras (SPEC.md §1), scaled to the arm's reach and moved
+- `auto_scene(arm)`: the book's box and cameras (docs/model.md §1), scaled to the arm's reach and moved
   to its base, shrunk until the arm reaches all of the box.
 """
 

@@ -1,7 +1,7 @@
-"""Redundant arms: choosing among the many joint angles that reach the same target (SPEC.md §8).
+"""Redundant arms: choosing among the many joint angles that reach the same target (docs/model.md §8).
 
 With L joints and a 3-D task, every target is reached by an (L - 3)-dimensional family of joint
-angles (the self-motion manifold). The book's rule (SPEC.md §3) has no term that picks one: write
+angles (the self-motion manifold). The book's rule (docs/model.md §3) has no term that picks one: write
 A = B⁺ + Z with B the forward Jacobian du/dθ and B Z = 0; the secant update of step 7 only makes
 A* Δv = Δθ for the Δθ that A itself commanded, so Z is invisible to learning and θ* drifts along
 the null space of B. This module adds the minimum-norm choice of eq. 11.21 and the mid-range cost

@@ -18,7 +18,7 @@ SCHEDULE_NAMES = ("eps", "eps_out", "sigma", "sigma_out")
 
 @dataclasses.dataclass(frozen=True)
 class Schedule:
-    """x(t) = x_i (x_f / x_i)^(t / t_max), held at x_f past t_max (SPEC.md §4).
+    """x(t) = x_i (x_f / x_i)^(t / t_max), held at x_f past t_max (docs/model.md §4).
 
     Both values 0 is allowed and means "always 0" (σ' = 0: no cooperation).
     """
@@ -55,7 +55,7 @@ def _schedule(name, initial, final, t_max=10_000):
 
 @dataclasses.dataclass(frozen=True)
 class Schedules:
-    """The four schedules of SPEC.md §4: ε, ε' (step sizes), σ, σ' (neighbourhood widths)."""
+    """The four schedules of docs/model.md §4: ε, ε' (step sizes), σ, σ' (neighbourhood widths)."""
 
     eps: Schedule = _schedule("eps", 1.0, 0.005)
     eps_out: Schedule = _schedule("eps_out", 0.9, 0.5)

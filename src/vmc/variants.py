@@ -3,7 +3,7 @@
 A variant is a name and a `Config`; `parse_variant` builds one from a short token ("book",
 "relearn", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", combined with "+"). `run_variant`
 learns all seeds of a variant in lockstep, makes a `Change` (lengthen the last segment, or shift
-a camera — the learner is never told), and measures the positioning error as SPEC.md §5 does,
+a camera — the learner is never told), and measures the positioning error as docs/model.md §5 does,
 densely (every `dense_every` steps) for `dense_span` steps after the change, so recovery is seen.
 `recovery` reads off how many steps the error needs to come back within a factor of its value
 just before the change. `compare` runs a list of variants and writes one CSV, one PNG and a
