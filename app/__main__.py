@@ -99,8 +99,11 @@ def custom_robot(args) -> tuple[str, object] | None:
 
 def main(argv=None) -> None:
     """Start the visualiser and serve until Ctrl-C."""
+    from vmc.threads import one_blas_thread
+
     from .server import serve
 
+    one_blas_thread()  # the learner's small matrices: extra BLAS threads only cost
     args = parse_args(argv)
     try:
         custom = custom_robot(args)

@@ -431,13 +431,11 @@ def test_flag_combinations_that_make_no_sense(argv):
 @pytest.mark.browser
 def test_browser_view_only_page_and_maps_folder(tmp_path):
     """A view-only page shows disabled buttons; a normal page saves a map typed into the Maps folder."""
-    pytest.importorskip("playwright.sync_api")
-    from test_browser import CHROMIUM, FLAGS, _missing, open_app, wait_until
+    from test_browser import CHROMIUM, FLAGS, need_browser, open_app, wait_until
+
+    need_browser()  # fails in CI without Chromium or Playwright
     from playwright.sync_api import sync_playwright
 
-    missing = _missing()
-    if missing:
-        pytest.skip(missing)
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
         try:

@@ -29,6 +29,16 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 INSTALL = "install it with `apt-get install -y chromium` and `pip install playwright` (never `playwright install`)"
 
 
+def need_browser() -> None:
+    """Skip without Chromium or Playwright, saying how to install them; in CI (CI=true), fail."""
+    missing = _missing()
+    if missing:
+        message = f"{missing}: {INSTALL}"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+
+
 def _missing() -> str | None:
     try:
         import playwright.sync_api  # noqa: F401
@@ -41,12 +51,7 @@ def _missing() -> str | None:
 
 @pytest.fixture(scope="module")
 def browser():
-    missing = _missing()
-    if missing:
-        message = f"{missing}: {INSTALL}"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+    need_browser()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:

@@ -359,6 +359,14 @@ def _out_dir(path: str) -> str:
 # --- the commands ----------------------------------------------------------------------------------
 
 
+def _pictures_possible(args) -> None:
+    """Name a missing matplotlib before any training starts, not after it."""
+    import importlib.util
+
+    if not getattr(args, "no_plot", False) and importlib.util.find_spec("matplotlib") is None:
+        raise UsageError("pictures need matplotlib: pip install matplotlib (or pass --no-plot)")
+
+
 def cmd_curve(args) -> int:
     from .experiments import run_curve
     from .learner import Learner
@@ -373,6 +381,7 @@ def cmd_curve(args) -> int:
         raise UsageError(f"--extend-at {extend_at} lies beyond --steps {args.steps} (use --no-extend to skip)")
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
     out = _out_dir(args.out)
+    _pictures_possible(args)
     if args.save_final is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.save_final))):
         raise UsageError(f"--save-final {args.save_final}: folder {os.path.dirname(args.save_final)!r} does not exist")
     if args.shift_at is not None:
@@ -416,6 +425,7 @@ def cmd_figures(args) -> int:
 
     config = config_from_args(args, (args.seed,))
     out = _out_dir(args.out)
+    _pictures_possible(args)
     states = figure_states(config, args.steps, delta=args.delta, progress=Progress("figures", not args.quiet))
     for path in plot_figures(states, out):
         print(f"wrote {path}")
@@ -447,6 +457,7 @@ def cmd_path(args) -> int:
     from .paths import path_test
 
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
+    _pictures_possible(args)
     report = path_test(config, steps=args.steps, n_points=args.points, corrections=args.corrections,
                        out=_out_dir(args.out))
     print(report.summary())
@@ -467,6 +478,7 @@ def cmd_compare(args) -> int:
     if change.kind != "none" and change.at > args.steps:
         raise UsageError(f"--change-at {change.at} lies beyond --steps {args.steps}")
     out = _out_dir(args.out)
+    _pictures_possible(args)
     bars = {}
 
     def progress(name, t, total):
@@ -492,6 +504,9 @@ def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError
     from .persistence import MapFileError
     from .robot import RobotModelError
+    from .threads import one_blas_thread
+
+    one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
 
     parser = build_parser()
     try:

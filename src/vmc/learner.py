@@ -20,6 +20,7 @@ from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from .neural_gas import NeuralGas
 from .relearn import ReLearner
+from .threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
 from .world import World
 
@@ -121,6 +122,7 @@ class Learner:
     """
 
     def __init__(self, config: Config = Config(), world: World | None = None):
+        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
         self.config = config
         self.world = world if world is not None else World.from_config(config)
         self.K = len(config.seeds)

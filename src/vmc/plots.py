@@ -1,7 +1,7 @@
 """Pictures: the learning curve (Fig. 11.7) and the book's Fig. 11.4-11.6 in both camera views.
 
 matplotlib is imported inside each function (with the non-interactive Agg backend), so importing
-this module, or running `vmc --help`, costs nothing. Install it with `pip install vmc[figures]`.
+this module, or running `vmc --help`, costs nothing (it is a dependency of vmc).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def _pyplot():
     try:
         import matplotlib
     except ImportError:  # a one-line message for the CLI, not a traceback
-        raise RuntimeError("pictures need matplotlib: pip install 'vmc[figures]' (or pass --no-plot)") from None
+        raise RuntimeError("pictures need matplotlib: pip install matplotlib (or pass --no-plot)") from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
