@@ -72,7 +72,9 @@ def test_run_variant_measures_before_after_and_densely_after_the_change():
 
 def test_variant_tokens():
     base = Config()
-    assert parse_variant("book", base)[1] == base
+    assert parse_variant("default", base)[1] == base
+    book = parse_variant("book", base)[1]  # "book" is the literal text, as Config.book() is
+    assert book == Config.book() and parse_variant("book", Config(arm="arm5"))[1] == Config.book(arm="arm5")
     gas = parse_variant("gas:50", base)[1]
     assert gas.input_map == "gas" and gas.n_nodes == 50
     lat = parse_variant("lattice:100+relearn+sensor:1024:centroid", base)[1]
@@ -97,12 +99,12 @@ def test_cli_curve_with_a_camera_shift(tmp_path, capsys):
 
 def test_cli_compare_writes_one_csv_figure_and_table(tmp_path, capsys):
     out = tmp_path / "cmp"
-    code = main(["compare", "book", "relearn", "gas", "--out", str(out), "--seeds", "2", "--steps", "300",
+    code = main(["compare", "default", "relearn", "gas", "--out", str(out), "--seeds", "2", "--steps", "300",
                  "--change", "shift", "--change-at", "200", "--eval-targets", "30", "--lattice", "3x4x2",
                  "--dense-span", "50", "--quiet"])
     assert code == 0
     assert {"compare.csv", "compare.md", "compare.png"} <= set(os.listdir(out))
     names = {r["variant"] for r in csv.DictReader(open(out / "compare.csv"))}
-    assert names == {"book", "relearn", "gas"}
+    assert names == {"default", "relearn", "gas"}
     assert "| relearn |" in capsys.readouterr().out
-    assert main(["compare", "book", "--out", str(out), "--steps", "100", "--change-at", "200"]) == 2
+    assert main(["compare", "default", "--out", str(out), "--steps", "100", "--change-at", "200"]) == 2

@@ -230,7 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run each VARIANT (all seeds in lockstep) under the same protocol and change "
                                    "of the world; one CSV, one figure, a Markdown table with recovery steps.")
     v.add_argument("variants", nargs="+", metavar="VARIANT",
-                   help="book, relearn, gas[:N], lattice[:N], sensor:PX[:MODE[:NOISE]]; join parts with '+', "
+                   help="default (vmc's rule), book (the literal text), relearn, gas[:N], lattice[:N], "
+                        "sensor:PX[:MODE[:NOISE]]; join parts with '+', "
                         "e.g. relearn+sensor:1024")
     v.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
     v.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")

@@ -215,8 +215,11 @@ class Config:
     def book(cls, **changes) -> "Config":
         """The literal text: book init (θ_r in front, A ±10), Euclidean camera space, no trust region,
         no null-space corrections."""
-        return cls(**{"init": InitConfig(kind="book"), "metric": "euclidean", "max_theta_step": None,
-                      "null_space": "none", **changes})
+        return cls(**{**BOOK_RULE, **changes})
+
+    def as_book(self) -> "Config":
+        """This configuration (arm, scene, lattice, seeds, ...) with the literal text's rule."""
+        return dataclasses.replace(self, **BOOK_RULE)
 
     @property
     def n_nodes(self) -> int:
@@ -227,3 +230,7 @@ class Config:
 
     def with_seeds(self, seeds: Sequence[int]) -> "Config":
         return dataclasses.replace(self, seeds=tuple(seeds))
+
+
+# The literal text's rule (docs/model.md §7): what Config.book() and the variant "book" change.
+BOOK_RULE = {"init": InitConfig(kind="book"), "metric": "euclidean", "max_theta_step": None, "null_space": "none"}

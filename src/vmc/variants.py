@@ -1,6 +1,6 @@
 """Several variants side by side: the same protocol, a change of the world, recovery and final errors.
 
-A variant is a name and a `Config`; `parse_variant` builds one from a short token ("book",
+A variant is a name and a `Config`; `parse_variant` builds one from a short token ("default", "book",
 "relearn", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", combined with "+"). `run_variant`
 learns all seeds of a variant in lockstep, makes a `Change` (lengthen the last segment, or shift
 a camera — the learner is never told), and measures the positioning error as docs/model.md §5 does,
@@ -88,12 +88,16 @@ def nodes_shape(nodes: int) -> tuple[int, int, int]:
 def parse_variant(token: str, base: Config) -> tuple[str, Config]:
     """A variant token -> (name, config). Parts joined by "+":
 
-    book (the default rule), relearn, gas[:N], lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]].
+    default (vmc's rule, unchanged), book (the literal text's rule, Config.book), relearn, gas[:N],
+    lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]].
     """
     config = base
     for part in token.split("+"):
         head, _, rest = part.partition(":")
+        if head == "default":
+            continue
         if head == "book":
+            config = config.as_book()
             continue
         if head == "relearn":
             config = config.replace(relearn=RelearnConfig())
@@ -110,7 +114,7 @@ def parse_variant(token: str, base: Config) -> tuple[str, Config]:
             sensor = parse_sensor(rest)
             config = config.replace(sensors=(sensor, sensor))
         else:
-            raise ConfigError(f"unknown variant part {head!r} in {token!r}; use book, relearn, gas[:N], "
+            raise ConfigError(f"unknown variant part {head!r} in {token!r}; use default, book, relearn, gas[:N], "
                               "lattice[:N], sensor:PIXELS[:MODE[:NOISE]] joined by '+'")
     return token, config
 
@@ -349,7 +353,7 @@ def curve_with_change(config: Config, change: Change, args, progress=None) -> li
     """`vmc curve` with a camera shift: curve.csv (the `extended` column marks "after the change"),
     curve.png, the summary and the recovery; returns the files written."""
     result = run_variant(config, args.steps, change, args.eval_every, eval_targets=args.eval_targets,
-                         progress=progress, name="relearn" if config.relearn is not None else "book rule")
+                         progress=progress, name="relearn" if config.relearn is not None else "default rule")
     out = args.out
     csv_path = os.path.join(out, "curve.csv")
     result.curve.write_csv(csv_path)
