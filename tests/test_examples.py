@@ -1,0 +1,49 @@
+"""Every script in examples/ runs, with small step counts so that this stays quick."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+SMALL = (3, 4, 2)
+
+
+def example(name: str):
+    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.__doc__ and callable(module.main)
+    return module
+
+
+def test_learn_curve(tmp_path):
+    out = tmp_path / "curve.png"
+    curve = example("learn_curve").main(steps=300, seeds=2, extend_at=200, eval_targets=50, out=str(out),
+                                        lattice=SMALL, quiet=True)
+    assert out.stat().st_size > 10_000
+    assert curve.step.tolist() == [0, 100, 200, 200, 300]
+    assert np.all(curve.at(200, extended=False)[:, 1] < curve.errors[0, :, 1])  # it learnt
+
+
+def test_reach_with_saved_map(tmp_path):
+    results = example("reach_with_saved_map").main(steps=300, map_path=str(tmp_path / "m.npz"), lattice=SMALL,
+                                                   quiet=True)
+    assert len(results) == 3 and (tmp_path / "m.npz").exists()
+    assert all(len(r["errors"]) == 3 and np.all(np.isfinite(r["errors"])) for r in results)
+
+
+def test_own_urdf(tmp_path):
+    config, curve = example("own_urdf").main(steps=300, out=str(tmp_path), seeds=1, lattice=SMALL, eval_targets=50,
+                                             quiet=True)
+    assert config.arm.endswith("long_arm.urdf") and config.workspace.length > 0.7  # a bigger arm, a bigger box
+    assert curve.errors[-1, 0, 1] < curve.errors[0, 0, 1]
+
+
+def test_compare_variants():
+    rows = example("compare_variants").main(steps=300, change_at=200, seeds=1, lattice=SMALL, eval_targets=50,
+                                            quiet=True)
+    assert set(rows) == {"default", "book", "relearn"}
+    assert all(after > before for before, after, *_ in rows.values())  # the extension is felt
