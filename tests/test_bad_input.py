@@ -65,9 +65,9 @@ def _run(argv, capsys):
 
 
 BAD_FLAGS = [
-    (["--lattice", "1x12x4"], "expected three sizes >= 2 like 7x12x4, got '1x12x4'"),
-    (["--lattice", "0x12x4"], "expected three sizes >= 2 like 7x12x4, got '0x12x4'"),
-    (["--lattice", "7x12"], "expected three sizes >= 2 like 7x12x4, got '7x12'"),
+    (["--lattice", "0x12x4"], "expected three sizes >= 1 like 7x12x4, got '0x12x4'"),
+    (["--lattice", "7x-1x4"], "expected three sizes >= 1 like 7x12x4, got '7x-1x4'"),
+    (["--lattice", "7x12"], "expected three sizes >= 1 like 7x12x4, got '7x12'"),
     (["--seeds", "0"], "must be >= 1, got 0"),
     (["--steps", "-5"], "must be >= 0, got -5"),
     (["--eps-initial", "nan"], "must be finite, got 'nan'"),

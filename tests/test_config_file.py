@@ -117,9 +117,8 @@ BAD_FIELDS = [
     ("[arm]\nextension = nan\n", "arm.extension must be a finite number, got nan"),
     ("[arm]\nextension = \"long\"\n", "arm.extension must be a number, got 'long'"),
     ("[lattice]\nshape = [7, 12]\n", "lattice.shape must be three whole numbers like [7, 12, 4], got [7, 12]"),
-    ("[lattice]\nshape = [7, 1, 4]\n", "lattice.shape[1] must be in [2, 64], got 1"),
-    ("[lattice]\nshape = [7, 0, 4]\n", "lattice.shape[1] must be in [2, 64], got 0"),
-    ("[lattice]\nshape = [7, -12, 4]\n", "lattice.shape[1] must be in [2, 64], got -12"),
+    ("[lattice]\nshape = [7, 0, 4]\n", "lattice.shape[1] must be in [1, 64], got 0"),
+    ("[lattice]\nshape = [7, -12, 4]\n", "lattice.shape[1] must be in [1, 64], got -12"),
     ("[lattice]\nshape = [7, 12.5, 4]\n", "lattice.shape[1] must be a whole number, got 12.5"),
     ("[lattice]\nshape = [64, 64, 2]\n", "lattice.shape must have at most 4096 nodes in all, got 8192"),
     ("[schedules]\nt_max = 0\n", "schedules.t_max must be > 0, got 0"),
@@ -150,7 +149,7 @@ BAD_FIELDS = [
     ("[scene.camera1]\nposition = [0.3, 0, 0.1]\nlook_at = [1, 0, 0.1]\n", "cannot see the whole work space"),
     ("[scene.camera3]\nposition = [0.3, 0, 0.1]\n", "scene.camera3 is not a known key"),
     ("[arm]\nurdf = \"arm3\"\nee_link = \"hand\"\n", None),  # checked below (needs the arm loaded)
-    ("[robot]\nurdf = \"arm3\"\n", "robot is not a known key (known here: arm, init, lattice, learning, scene, schedules)"),
+    ("[robot]\nurdf = \"arm3\"\n", "robot is not a known key (known here: arm, gas, init, lattice, learning, relearn, scene, schedules, sensors)"),
     ("[arm]\nurdf = \"arm3\"\nlenght = 2\n", "arm.lenght is not a known key (known here: ee_link, extension, urdf)"),
     ("lattice = [7, 12, 4]\n", "lattice must be a table, got [7, 12, 4]"),
     ("[lattice\nshape = [7, 12, 4]\n", "not valid TOML"),
@@ -183,3 +182,19 @@ def test_files_that_cannot_be_read(tmp_path):
     (tmp_path / "binary.toml").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(tmp_path / "binary.toml")
+
+
+def test_every_config_field_round_trips_through_toml(tmp_path):
+    """Sensor model, fast re-learning, the input map and the gas too: TOML expresses every field."""
+    from vmc.neural_gas import GasConfig
+    from vmc.relearn import RelearnConfig
+    from vmc.sensors import SensorModel
+
+    config = Config(seeds=(0, 3), sensors=(SensorModel(1024, "centroid", 0.3), None),
+                    relearn=RelearnConfig(window=30), input_map="gas", lattice_shape=(50, 1, 1),
+                    gas=GasConfig(lambda_initial=20.0), null_space_explore=0.1)
+    assert load_config(_write(tmp_path, config_to_toml(config)), check=False) == config
+    with pytest.raises(ConfigError, match="sensors.camera1.pixels must be a whole number, got 1.5"):
+        load_config(_write(tmp_path, "[sensors]\ncamera1 = {pixels = 1.5}\n"), check=False)
+    with pytest.raises(ConfigError, match="relearn.windo is not a known key"):
+        load_config(_write(tmp_path, "[relearn]\nwindo = 3\n"), check=False)

@@ -68,8 +68,10 @@ def _lattice(text: str) -> tuple[int, int, int]:
         shape = tuple(int(p) for p in parts)
     except ValueError:
         shape = ()
-    if len(shape) != 3 or min(shape) < 2:  # a lattice needs two nodes along each axis to have neighbours
-        raise argparse.ArgumentTypeError(f"expected three sizes >= 2 like 7x12x4, got {text!r}")
+    from .config import LATTICE_MIN
+
+    if len(shape) != 3 or min(shape) < LATTICE_MIN:
+        raise argparse.ArgumentTypeError(f"expected three sizes >= {LATTICE_MIN} like 7x12x4, got {text!r}")
     return shape
 
 
@@ -106,11 +108,12 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--init", choices=("workspace", "book"), default="workspace",
                    help="initial θ_r and A_r: 'workspace' (end effector inside the work space, the default) "
                         "or 'book' (the literal text, A ±10)")
-    g.add_argument("--a-range", type=_float, default=None, metavar="X",
+    rare = p.add_argument_group("rare settings (these and every other field in a TOML file: --config FILE)")
+    rare.add_argument("--a-range", type=_float, default=None, metavar="X",
                    help="A_r entries uniform in [-X, X] (default: 1 for workspace, 10 for book)")
-    g.add_argument("--theta-low", type=_floats, default=None, metavar="a,b,c",
+    rare.add_argument("--theta-low", type=_floats, default=None, metavar="a,b,c",
                    help="lower bounds of the initial θ_r, one per joint (default: the URDF's limits)")
-    g.add_argument("--theta-high", type=_floats, default=None, metavar="a,b,c",
+    rare.add_argument("--theta-high", type=_floats, default=None, metavar="a,b,c",
                    help="upper bounds of the initial θ_r, one per joint")
     r = p.add_argument_group("the learning rule (defaults depart from the book where it does not converge; see README)")
     r.add_argument("--metric", choices=("balanced", "euclidean"), default="balanced",
@@ -121,10 +124,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     r.add_argument("--null-space", choices=("learned", "none"), default="learned",
                    help="redundant arms (more than 3 joints): 'learned' removes the null space of a learned "
                         "forward Jacobian from A* (default; docs/redundant.md), 'none' is the book's rule")
-    r.add_argument("--null-space-explore", type=_float, default=0.05, metavar="RAD",
+    rare.add_argument("--null-space-explore", type=_float, default=0.05, metavar="RAD",
                    help="with --null-space learned: one exploratory move of RAD in the learned null space per "
                         "step, teaching the forward Jacobian (default 0.05; 0 = none)")
-    r.add_argument("--midrange-gain", type=_float, default=0.0, metavar="B",
+    rare.add_argument("--midrange-gain", type=_float, default=0.0, metavar="B",
                    help="with --null-space learned: pull θ* toward mid-range joint angles within the null "
                         "space, θ* -= B N (θ* - θ⁰) (eq. 11.17; default 0)")
     r.add_argument("--book", action="store_true",
@@ -146,6 +149,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="the book's Kohonen lattice (default) or a neural gas")
     x.add_argument("--nodes", type=_int_at_least(2), default=None, metavar="N",
                    help="number of nodes: any N for the gas, 336, 168, 100, 50 or 24 for the lattice")
+    p._action_groups.remove(rare)  # listed last in --help: the rare settings after the common ones
+    p._action_groups.append(rare)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,6 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     c = sub.add_parser("curve", help="learning curve of the positioning error (Fig. 11.7): curve.csv, curve.png",
+                       usage="vmc curve --out DIR [--seeds K] [--steps T] [--arm NAME|PATH] [--config FILE] "
+                             "[options]",
                        description="Learn with several seeds in lockstep; every --eval-every steps measure the "
                                    "mean positioning error on fresh targets with learning off (docs/model.md §5).")
     c.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
@@ -173,14 +180,15 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--eval-targets", type=_int_at_least(1), default=1000, metavar="M",
                    help="fresh targets per evaluation (default 1000)")
     c.add_argument("--no-plot", action="store_true", help="write curve.csv only, no curve.png")
-    c.add_argument("--shift-camera", type=int, choices=(1, 2), default=2, help="camera --shift-at moves (default 2)")
-    c.add_argument("--shift-at", type=_int_at_least(1), default=None, metavar="T",
-                   help="move camera --shift-camera after T steps (the learner is not told); no extension then")
-    c.add_argument("--shift", default="0.02,0,0.01,1,0.5", metavar="dx,dy,dz,yaw,pitch",
-                   help="the camera's move (length units) and turn (degrees) (default 0.02,0,0.01,1,0.5)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
     c.add_argument("--save-final", default=None, metavar="FILE",
                    help="save the trained networks to FILE (.npz) at the end (not if learning diverged)")
+    shift = c.add_argument_group("a camera shift instead of the extension (vmc compare for more)")
+    shift.add_argument("--shift-camera", type=int, choices=(1, 2), default=2, help="camera --shift-at moves (default 2)")
+    shift.add_argument("--shift-at", type=_int_at_least(1), default=None, metavar="T",
+                   help="move camera --shift-camera after T steps (the learner is not told); no extension then")
+    shift.add_argument("--shift", default="0.02,0,0.01,1,0.5", metavar="dx,dy,dz,yaw,pitch",
+                       help="the camera's move (length units) and turn (degrees) (default 0.02,0,0.01,1,0.5)")
     _model_options(c)
     c.set_defaults(run=cmd_curve)
 

@@ -72,6 +72,10 @@ class WorkSpace:
         return self.corners()[BOX_EDGE_PAIRS]
 
 
+# The smallest size of a lattice axis, everywhere (Config, the command line, TOML): 1 makes a flat
+# lattice (7 × 12 × 1) or a chain; the neural gas keeps its N nodes as N × 1 × 1.
+LATTICE_MIN = 1
+
 # The book's box's longest edge (0.7): errors are quoted as a fraction of it, other scenes scale by it.
 BOOK_LENGTH = WorkSpace().length
 
@@ -170,7 +174,7 @@ class Config:
         shape = tuple(self.lattice_shape)
         if len(shape) != 3:
             raise ConfigError(f"lattice_shape must have 3 sizes, got {self.lattice_shape!r}")
-        shape = tuple(number("lattice_shape", n, minimum=1, integer=True) for n in shape)
+        shape = tuple(number("lattice_shape", n, minimum=LATTICE_MIN, integer=True) for n in shape)
         object.__setattr__(self, "lattice_shape", shape)
         seeds = (self.seeds,) if isinstance(self.seeds, (int, np.integer)) else tuple(self.seeds)
         if not seeds:

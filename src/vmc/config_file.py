@@ -1,6 +1,6 @@
 """Configuration files: a TOML file -> `Config`, every field checked, and `Config` -> the same schema.
 
-The file has up to six tables; every key is optional and defaults to the book's set-up
+The file has up to nine tables; every key is optional and defaults to the book's set-up
 (docs/model.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
 
     [arm]        urdf (a name in robots/ or a path, relative to this file), ee_link, extension
@@ -10,8 +10,14 @@ The file has up to six tables; every key is optional and defaults to the book's 
     [schedules]  t_max, eps / eps_out / sigma / sigma_out = {initial, final[, t_max]}
     [init]       kind ("workspace" | "book"), a_range, theta_low, theta_high
     [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
-                 min_delta_v, seeds; for redundant arms null_space ("none" | "learned"),
-                 null_space_gain, midrange_gain
+                 min_delta_v, seeds, input_map ("lattice" | "gas"); for redundant arms null_space
+                 ("none" | "learned"), null_space_gain, midrange_gain, null_space_explore
+    [sensors]    camera1 / camera2 = {pixels, mode, noise_std, centroid_precision, half_width, margin}
+                 (vmc.sensors.SensorModel; a camera left out is an ideal pinhole)
+    [relearn]    enabled (default true once the table is there) and any RelearnConfig field
+    [gas]        the neural gas's λ schedules (vmc.neural_gas.GasConfig), with input_map = "gas"
+
+Every Config field can be written; `config_to_toml` writes them all.
 
 A bad value raises `ConfigError` with one line naming the file, the field and the allowed range,
 e.g. `arm.toml: scene.camera1.focal_length must be > 0, got -0.05`. `load_config` also loads the
@@ -27,8 +33,11 @@ import os
 from pathlib import Path
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
-from .config import INIT_KINDS, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from .config import INIT_KINDS, LATTICE_MIN, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from .neural_gas import GasConfig
+from .relearn import RelearnConfig
 from .schedules import SCHEDULE_NAMES
+from .sensors import SensorModel
 from .reach import auto_scene, check_scene
 from .robot import ArmModel, RobotModelError
 
@@ -46,17 +55,21 @@ SCHEMA = {
     "lattice": {"shape"},
     "schedules": {"t_max", *SCHEDULE_NAMES},
     "init": {"kind", "a_range", "theta_low", "theta_high"},
-    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds"},
+    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds", "input_map", "null_space_explore"},
+    # Beyond the book (docs/beyond-the-book.md): real sensors, fast re-learning, the neural gas.
+    "sensors": {"camera1", "camera2"},
+    "relearn": {"enabled", *(f.name for f in dataclasses.fields(RelearnConfig))},
+    "gas": {f.name for f in dataclasses.fields(GasConfig)},
 }
+SENSOR_KEYS = {f.name for f in dataclasses.fields(SensorModel)}
 # Redundant arms (vmc.redundant), when this vmc has them: learning.null_space ("none" | "learned"),
 # null_space_gain and midrange_gain in [0, 1].
 _REDUNDANT = tuple(f for f in ("null_space", "null_space_gain", "midrange_gain")
                    if f in {field.name for field in dataclasses.fields(Config)})
 SCHEMA["learning"] |= set(_REDUNDANT)
 CAMERA_KEYS = {"position", "look_at", "focal_length", "up"}
-# A lattice needs two nodes along each axis to be a lattice; the neighbourhood table is N x N
-# floats, so N is capped (4096 nodes: 134 MB).
-LATTICE_MIN, LATTICE_MAX_NODES = 2, 4096
+# The neighbourhood table is N x N floats, so N is capped (4096 nodes: 134 MB).
+LATTICE_MAX_NODES = 4096
 MAX_SEEDS = 64
 
 
@@ -209,6 +222,22 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
             changes["max_theta_step"] = f.number("learning.max_theta_step", value, low=0, low_open=True)
     if "min_delta_v" in learning:
         changes["min_delta_v"] = f.number("learning.min_delta_v", learning["min_delta_v"], low=0, high=1)
+    if "input_map" in learning:
+        from .config import INPUT_MAPS
+
+        changes["input_map"] = f.text("learning.input_map", learning["input_map"], INPUT_MAPS)
+    if "null_space_explore" in learning:
+        changes["null_space_explore"] = f.number("learning.null_space_explore", learning["null_space_explore"],
+                                                 low=0, high=10)
+    sensors = sections["sensors"]
+    if sensors:
+        changes["sensors"] = tuple(_record(f, f"sensors.camera{i}", sensors[f"camera{i}"], SensorModel, SENSOR_KEYS)
+                                   if f"camera{i}" in sensors else None for i in (1, 2))
+    relearn = dict(sections["relearn"])
+    if relearn and f.flag("relearn.enabled", relearn.pop("enabled", True)):
+        changes["relearn"] = _record(f, "relearn", relearn, RelearnConfig, SCHEMA["relearn"])
+    if sections["gas"]:
+        changes["gas"] = _record(f, "gas", sections["gas"], GasConfig, SCHEMA["gas"])
     if "null_space" in learning:
         from .config import NULL_SPACE_MODES
 
@@ -385,6 +414,25 @@ def _schedules(f: _Fields, table: dict) -> Schedules:
     return _build(f, "schedules", Schedules, **out)
 
 
+def _record(f: _Fields, field: str, table, cls, keys: set[str]):
+    """A frozen dataclass (SensorModel, RelearnConfig, GasConfig) from a TOML table of its fields,
+    each checked against the type of its default; the class checks the ranges."""
+    f.table(field, table, keys)
+    defaults = {d.name: d.default for d in dataclasses.fields(cls)}
+    values = {}
+    for key, value in table.items():
+        if key not in defaults:
+            continue
+        default = defaults[key]
+        if isinstance(default, bool):
+            values[key] = f.flag(f"{field}.{key}", value)
+        elif isinstance(default, str):
+            values[key] = f.text(f"{field}.{key}", value)
+        else:  # numbers, and None for "fit it" (SensorModel.half_width)
+            values[key] = f.number(f"{field}.{key}", value, integer=isinstance(default, int))
+    return _build(f, field, cls, **values)
+
+
 def _build(f: _Fields, field: str, cls, *args, **kwargs):
     """cls(...), with its own ValueError/ConfigError turned into one line naming the file."""
     try:
@@ -425,8 +473,18 @@ def config_to_dict(config: Config) -> dict:
         "learning": {"metric": config.metric,
                      "max_theta_step": False if config.max_theta_step is None else config.max_theta_step,
                      "min_delta_v": config.min_delta_v, "seeds": list(config.seeds),
+                     "input_map": config.input_map, "null_space_explore": config.null_space_explore,
                      **{key: getattr(config, key) for key in _REDUNDANT}},
+        **({} if config.sensors is None else {"sensors": {
+            f"camera{i + 1}": _fields_of(s) for i, s in enumerate(config.sensors) if s is not None}}),
+        **({} if config.relearn is None else {"relearn": {"enabled": True, **_fields_of(config.relearn)}}),
+        "gas": _fields_of(config.gas),
     }
+
+
+def _fields_of(record) -> dict:
+    """A frozen dataclass's fields as a TOML table (None, "fit it", is left out)."""
+    return {k: v for k, v in dataclasses.asdict(record).items() if v is not None}
 
 
 def config_to_toml(config: Config) -> str:
