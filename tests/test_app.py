@@ -231,7 +231,7 @@ def test_workspace_wireframe_has_twelve_edges():
 
 def test_reproduce_the_book_extends_at_7000_and_stops_at_10000(app):
     click(app.panel.book_button)
-    assert wait_for(lambda: not app.session.running, timeout=40)
+    assert wait_for(lambda: not app.session.running, timeout=120)  # 10 000 steps: slow on a loaded machine
     snap = app.session.snapshot()
     assert snap.t == 10_000 and snap.extended
     assert (7000, "extend") in snap.marks

@@ -129,7 +129,7 @@ def plot_stroboscope(learner: Learner, trace: PathTrace, path: str | os.PathLike
     ax3.plot(*trace.targets[[0, -1]].T, color="tab:red", ls="--", lw=1)
     ax3.plot(*trace.positions.T, color="tab:red", lw=1.5)
     ax3.set_xlabel("x"), ax3.set_ylabel("y"), ax3.set_zlabel("z")
-    ax3.set_box_aspect(np.ptp(np.concatenate([joints.reshape(-1, 3), corners]), axis=0) + 1e-9)
+    ax3.set_box_aspect(np.ptp(np.concatenate([joints.reshape(-1, 3), learner.config.workspace.corners()]), axis=0) + 1e-9)
     ax3.set_title("the arm along the diagonal (colour: position on the path)", fontsize=9)
     # Side view in each pose's own vertical plane (distance from the base axis, height): the
     # posture the learned map chose, drawn one over another like the book's stroboscope.
