@@ -122,9 +122,9 @@ class Learner:
     """
 
     def __init__(self, config: Config = Config(), world: World | None = None):
-        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
         self.config = config
         self.world = world if world is not None else World.from_config(config)
+        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
         self.K = len(config.seeds)
         self.N = config.n_nodes
         self.L = self.world.arm.n_joints

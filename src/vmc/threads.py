@@ -2,7 +2,8 @@
 cost — they spin and fight the learner for the cores (a 10 000-step curve of 8 seeds took 2.4× as
 long with OpenBLAS's default threads on 2 cores). `one_blas_thread()` limits this process's BLAS to
 one thread, once; the command line, the app and every `Learner` call it. VMC_BLAS_THREADS=n sets
-another limit, VMC_BLAS_THREADS=0 leaves BLAS alone.
+another limit, VMC_BLAS_THREADS=0 leaves BLAS alone. (The 2.4× is the issue's measurement on a
+quiet machine; re-measure with `VMC_BLAS_THREADS=0 vmc curve ...` against `vmc curve ...`.)
 """
 
 from __future__ import annotations
@@ -13,17 +14,17 @@ _limiter = None  # the threadpoolctl limiter, kept so the limit holds; None unti
 
 
 def one_blas_thread() -> None:
-    """Limit BLAS to one thread (or VMC_BLAS_THREADS) for the rest of this process (idempotent)."""
+    """Limit BLAS to one thread (or VMC_BLAS_THREADS) for the rest of this process.
+
+    Each call also limits the BLAS libraries loaded since the last (SciPy's comes with the URDF
+    loader, after NumPy's); it costs about a millisecond.
+    """
     global _limiter
-    if _limiter is not None:
-        return
     threads = int(os.environ.get("VMC_BLAS_THREADS", "1") or 1)
     if threads <= 0:
-        _limiter = False
         return
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # threadpoolctl is a dependency; without it, BLAS keeps its threads
-        _limiter = False
         return
     _limiter = threadpool_limits(limits=threads, user_api="blas")
