@@ -24,13 +24,18 @@ import dataclasses
 import io
 import json
 import os
+import math
 import re
+import stat
+import struct
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
+from . import limits
 from .cameras import StereoPair
 from .config import Config, ConfigError
 from .learner import Learner
@@ -338,65 +343,259 @@ def read_map(path: str | os.PathLike, data: bytes | None = None) -> tuple[dict, 
     """Read and check a map file: (header, URDF text, arrays). Raises MapFileError.
 
     With `data` (what `map_bytes` returns), that is read instead of the file; `path` names it.
+    Nothing is allocated before it is checked: the zip directory and every member's `.npy` header
+    are parsed first (`MapArchive`), each declared shape must account for the member's bytes
+    exactly, and the learner's arrays must have the shapes the header's lattice, seeds and arm
+    give; only then are the arrays read (and CRC-checked).
     """
     path = Path(path)
-    if data is not None:
-        raw = bytes(data)
-    elif not path.is_file():
-        raise MapFileError(f"map file not found: {path}")
-    else:
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
-    if not raw:
-        raise MapFileError(f"{path} is empty (not a vmc map)")
-    if not raw.startswith(b"PK"):
-        raise MapFileError(f"{path} is not a vmc map (not an .npz archive)")
-    try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
-            names = set(archive.files)
-            if "header" not in names:
-                raise MapFileError(f"{path} is not a vmc map (an .npz file without a vmc header)")
-            arrays = {name: archive[name] for name in archive.files}  # reads and CRC-checks all
-    except MapFileError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise MapFileError(f"{path} is truncated or corrupted ({detail})") from None
-    try:
-        header = json.loads(str(arrays.pop("header")))
-    except (ValueError, TypeError):
-        raise MapFileError(f"{path} is corrupted (its header is not valid JSON)") from None
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise MapFileError(f"{path} is not a vmc map (header format {header.get('format') if isinstance(header, dict) else None!r})")
-    version = header.get("version")
-    if not isinstance(version, int) or isinstance(version, bool):
-        raise MapFileError(f"{path} is corrupted (format version {version!r})")
-    if version > FORMAT_VERSION:
-        raise MapFileError(f"{path} was written by a newer vmc (map format {version}; this one reads up to "
-                           f"{FORMAT_VERSION}): upgrade vmc")
-    if version < 1:
-        raise MapFileError(f"{path} is corrupted (format version {version})")
+    archive = MapArchive(path, data)
+    header = archive.header()
+    archive.check_shapes(header)
+    arrays = {name: archive.array(name) for name in archive.members if name != "header"}
     missing = [k for k in ("config", "t", "train_rngs", "eval_rngs", "ee_link") if k not in header]
     missing += [f"arm/{n}" for n in _ARM_ARRAYS if f"arm/{n}" not in arrays]
     missing += [f"state/{n}" for n in CORE_STATE if f"state/{n}" not in arrays]
     missing += ["urdf"] if "urdf" not in arrays else []
     if missing:
         raise MapFileError(f"{path} is incomplete (missing {', '.join(missing)})")
-    urdf = str(arrays.pop("urdf"))
+    urdf = arrays.pop("urdf")
+    if not isinstance(urdf, str):
+        raise MapFileError(f"{path} is corrupted (its URDF is not text)")
     return header, urdf, arrays
 
 
 def map_networks(path: str | os.PathLike) -> int:
     """How many networks (one per seed) the map at `path` holds, from its header alone (cheap: the
     arrays are not read). For a map `load_learner` has just read; MapFileError if the header is bad."""
+    header = MapArchive(Path(path)).header()
+    rngs = header.get("train_rngs")
+    if not isinstance(rngs, list):
+        raise MapFileError(f"{path} is corrupted (its header has no generator states)")
+    return len(rngs)
+
+
+# --- the map reader: a strict parser of our own format -----------------------------------------
+
+# A member's name: the header, the URDF, an arm array or a state array ("state/relearn.past_u").
+_MEMBER_RE = re.compile(r"^(header|urdf|arm/[A-Za-z0-9_]{1,64}|state/[A-Za-z0-9_.]{1,128})\.npy$")
+# The `.npy` header dictionary exactly as NumPy writes it (keys in this order), padded with spaces.
+_NPY_RE = re.compile(r"^\{'descr': '(?P<descr>[<>|=][biufU][0-9]{1,7})', 'fortran_order': (?P<fortran>False|True), "
+                     r"'shape': \((?P<shape>(?:[0-9]{1,19}, ){0,7}(?:[0-9]{1,19},?)?)\), \} *\n$")
+_NPY_MAGIC = b"\x93NUMPY"
+_MAX_MEMBERS = 256
+
+
+class MapArchive:
+    """The members of a map file, checked before anything is read: `members` maps each member name
+    ("state/w", without ".npy") to (dtype, shape, fortran order, zip info, data offset).
+
+    Only stored or deflated members, never encrypted; each declared size fits the file, the
+    decompressed total is capped (a zip bomb is refused from its directory), and each `.npy`
+    header is parsed by `_NPY_RE` (no Python evaluation of any text)."""
+
+    def __init__(self, path: Path, data: bytes | None = None):
+        self.path = path
+        raw = _map_file_bytes(path, data)
+        self.size = len(raw)
+        try:
+            self.zip = zipfile.ZipFile(io.BytesIO(raw))
+            infos = self.zip.infolist()
+        except _ZIP_ERRORS as exc:
+            raise self.corrupted(exc) from None
+        names = [i.filename for i in infos]
+        if "header.npy" not in names:
+            raise MapFileError(f"{path} is not a vmc map (an .npz file without a vmc header)")
+        if len(infos) > _MAX_MEMBERS or len(set(names)) != len(names):
+            raise MapFileError(f"{path} is corrupted ({len(infos)} members, {len(set(names))} distinct)")
+        # A zip bomb is refused here: the decompressed sizes are declared, and deflated data never
+        # grows past what is declared (zipfile stops there, and the CRC check follows).
+        cap = min(64 * self.size + (1 << 20), limits.budget())
+        total = sum(i.file_size for i in infos)
+        if total > cap:
+            raise MapFileError(f"{path} is refused: its members would unpack to {limits.size_text(total)} "
+                               f"(a {limits.size_text(self.size)} map may unpack to at most {limits.size_text(cap)})")
+        self.members = {}
+        for info in infos:
+            name = self._name(info)  # the name first: its checks come before reading any byte
+            self.members[name] = self._npy_header(info)
+
+    def corrupted(self, exc: BaseException | str) -> MapFileError:
+        detail = exc if isinstance(exc, str) else _first_line(exc)
+        return MapFileError(f"{self.path} is truncated or corrupted ({_shown_text(detail, 120)})")
+
+    def _name(self, info: zipfile.ZipInfo) -> str:
+        match = _MEMBER_RE.match(info.filename)
+        if not match:
+            raise MapFileError(f"{self.path} is not a vmc map (it holds a member {_shown_text(info.filename)!r})")
+        if info.flag_bits & 0x1:
+            raise MapFileError(f"{self.path} is refused (member {info.filename!r} is encrypted)")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise self.corrupted(f"member {info.filename!r} has compression method {info.compress_type}")
+        if info.compress_size > self.size or info.header_offset + info.compress_size > self.size or \
+                (info.compress_type == zipfile.ZIP_STORED and info.compress_size != info.file_size):
+            raise self.corrupted(f"member {info.filename!r} declares {info.file_size} bytes the file does not hold")
+        return match.group(1)
+
+    def _npy_header(self, info: zipfile.ZipInfo) -> tuple:
+        """(dtype, shape, fortran, info, offset of the data) from the member's `.npy` header alone."""
+        try:
+            with self.zip.open(info) as f:
+                head = f.read(12)
+                if len(head) < 10 or head[:6] != _NPY_MAGIC or head[6] not in (1, 2, 3) or head[7] != 0:
+                    raise ValueError("not an .npy array")
+                if head[6] == 1:
+                    start, length = 10, int.from_bytes(head[8:10], "little")
+                else:
+                    start, length = 12, int.from_bytes(head[8:12], "little")
+                if length > 4096:
+                    raise ValueError(f"an .npy header of {length} bytes")
+                text = (head[start:] + f.read(length - (len(head) - start)))[:length]
+        except _ZIP_ERRORS + (ValueError,) as exc:
+            raise self.corrupted(f"member {info.filename!r}: {_first_line(exc)}") from None
+        try:
+            match = _NPY_RE.match(text.decode("utf-8" if head[6] == 3 else "latin1"))
+        except UnicodeDecodeError:
+            match = None
+        if match is None:
+            raise self.corrupted(f"member {info.filename!r} has a malformed .npy header")
+        dtype = np.dtype(match["descr"])
+        shape = tuple(int(n) for n in match["shape"].replace(" ", "").split(",") if n)
+        offset = start + length
+        if math.prod(shape) * dtype.itemsize != info.file_size - offset:
+            raise self.corrupted(f"member {info.filename!r} declares shape {list(shape)} of {dtype}, "
+                                 f"{limits.size_text(math.prod(shape) * dtype.itemsize)}, but holds "
+                                 f"{limits.size_text(max(info.file_size - offset, 0))}")
+        return dtype, shape, match["fortran"] == "True", info, offset
+
+    def array(self, name: str):
+        """The member's array (a str for a 0-d text member), CRC-checked."""
+        dtype, shape, fortran, info, offset = self.members[name]
+        try:
+            data = self.zip.read(info)
+        except _ZIP_ERRORS as exc:
+            raise self.corrupted(exc) from None
+        values = np.frombuffer(bytearray(data[offset:]), dtype=dtype)
+        values = values.reshape(shape, order="F" if fortran else "C")
+        if dtype.kind == "U":
+            if shape != ():
+                raise self.corrupted(f"member {info.filename!r} is text of shape {list(shape)}")
+            return str(values[()])
+        return values
+
+    def header(self) -> dict:
+        """The JSON header, size and nesting checked before it is parsed; format and version checked."""
+        path = self.path
+        dtype, shape, _, _, _ = self.members["header"]
+        if dtype.kind != "U" or shape != ():
+            raise MapFileError(f"{path} is corrupted (its header is {dtype}{list(shape)}, not text)")
+        if dtype.itemsize // 4 > limits.MAP_HEADER_CHARS:
+            raise MapFileError(f"{path} is refused (its header is {limits.count_text(dtype.itemsize // 4)} characters "
+                               f"long; at most {limits.count_text(limits.MAP_HEADER_CHARS)})")
+        text = self.array("header")
+        depth = _json_depth(text)
+        if depth > limits.NESTING:
+            raise MapFileError(f"{path} is refused (its header nests {depth} deep; at most {limits.NESTING})")
+        try:
+            header = json.loads(text, parse_constant=_no_constant)
+        except (ValueError, TypeError, RecursionError):
+            raise MapFileError(f"{path} is corrupted (its header is not valid JSON)") from None
+        if not isinstance(header, dict) or header.get("format") != FORMAT:
+            shown = _shown_text(repr(header.get("format") if isinstance(header, dict) else None))
+            raise MapFileError(f"{path} is not a vmc map (header format {shown})")
+        version = header.get("version")
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise MapFileError(f"{path} is corrupted (format version {_shown_text(repr(version))})")
+        if version > FORMAT_VERSION:
+            raise MapFileError(f"{path} was written by a newer vmc (map format {_shown_text(str(version))}; "
+                               f"this one reads up to {FORMAT_VERSION}): upgrade vmc")
+        if version < 1:
+            raise MapFileError(f"{path} is corrupted (format version {_shown_text(str(version))})")
+        return header
+
+    def check_shapes(self, header: dict) -> None:
+        """The learner's arrays must have the shapes the header gives (K seeds, N nodes, L joints):
+        checked from the declared shapes, before any is read."""
+        K, N = _declared_size(header)
+        axes = self.members.get("arm/axes")
+        if K is None or N is None or axes is None or len(axes[1]) != 2:
+            return  # the full checks in load_learner say what is wrong
+        L = axes[1][0]
+        expected = {"state/w": (K, N, 4), "state/theta": (K, N, L), "state/A": (K, N, L, 4),
+                    "state/metric": (K, 4)}
+        for name, shape in expected.items():
+            member = self.members.get(name)
+            if member is not None and member[1] != shape:
+                raise MapFileError(f"{self.path} is corrupted ({name[6:]} is {member[0]}{list(member[1])}, "
+                                   f"expected {list(shape)} numbers)")
+
+
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, RuntimeError, EOFError, OSError,
+               KeyError, UnicodeDecodeError, ValueError, OverflowError, struct.error, zlib.error)
+
+
+def _map_file_bytes(path: Path, data: bytes | None) -> bytes:
+    """The file's bytes (or `data`): a regular file of at most what memory allows."""
+    if data is not None:
+        raw = bytes(data)
+    else:
+        try:
+            info = path.stat()
+        except FileNotFoundError:
+            raise MapFileError(f"map file not found: {path}") from None
+        except OSError as exc:
+            raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
+        if not stat.S_ISREG(info.st_mode):
+            what = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+            raise MapFileError(f"map file {path} is {what}" if what == "a folder" else
+                               f"map file {path} is refused ({what}: a device, FIFO or socket)")
+        if info.st_size > limits.budget():
+            raise MapFileError(f"map file {path} is refused: {limits.size_text(info.st_size)} does not fit the "
+                               f"memory here ({limits.size_text(limits.budget())} may be used)")
+        try:
+            with open(path, "rb") as f:
+                raw = f.read(info.st_size + 1)
+        except OSError as exc:
+            raise MapFileError(f"cannot read map file {path}: {exc.strerror or exc}") from None
+    if not raw:
+        raise MapFileError(f"{path} is empty (not a vmc map)")
+    if not raw.startswith(b"PK"):
+        raise MapFileError(f"{path} is not a vmc map (not an .npz archive)")
+    return raw
+
+
+def _json_depth(text: str) -> int:
+    """The deepest nesting of [ and { in JSON text (brackets inside strings do not count)."""
+    if "[" not in text and "{" not in text:
+        return 0
+    bare = re.sub(r'"(?:[^"\\]|\\.)*"', '""', text)
+    steps = np.frombuffer(bare.encode("ascii", "replace"), dtype=np.uint8)
+    change = (steps == ord("[")).astype(np.int64) + (steps == ord("{")) - (steps == ord("]")) - (steps == ord("}"))
+    return int(np.cumsum(change).max(initial=0))
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number a map may hold")
+
+
+def _declared_size(header: dict) -> tuple[int | None, int | None]:
+    """(K networks, N nodes) as the header's configuration states them, or None where it is malformed."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            header = json.loads(str(archive["header"]))
-        return len(header["train_rngs"])
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as exc:
-        raise MapFileError(f"{path}: cannot read its header ({_first_line(exc)})") from None
+        fields = header["config"]["fields"]
+        seeds = fields["seeds"]["__tuple__"]
+        K = len(seeds) if isinstance(seeds, list) else None
+        shape = fields["lattice_shape"]["__tuple__"]
+        N = math.prod(shape) if isinstance(shape, list) and len(shape) == 3 and all(
+            type(n) is int and 0 < n < 1 << 20 for n in shape) else None
+    except (KeyError, TypeError, AttributeError):
+        return None, None
+    return K, N
+
+
+def _shown_text(text: str, limit: int = 60) -> str:
+    """`text` cut to `limit` characters (a hostile file may hold megabytes where a name belongs)."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False,

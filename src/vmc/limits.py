@@ -1,0 +1,155 @@
+"""What this machine can hold: memory estimates for the sizes a user gives, checked before allocating.
+
+Every size that makes vmc allocate in proportion to it (networks, lattice nodes, evaluation
+targets, path points, joints, the rows of a learning curve) is checked here against the memory
+available now (`available_memory`: MemAvailable of /proc/meminfo, else the free physical pages).
+A refusal is one line naming the value, the memory it would need and the limit, e.g.
+
+    --lattice 64x64x64: 262 144 nodes need 512 GiB for the lattice distances; at most 9 742 nodes fit here
+
+The estimates are the big arrays of the code (shapes in the comments), not every byte; a check
+allows half of the available memory (`SHARE`), so what passes also leaves room for the rest.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+FLOAT = 8  # bytes of a float64
+SHARE = 0.5  # the part of the available memory one run may plan to use
+# Fixed caps that do not depend on the machine (files vmc reads that are never big when genuine).
+CONFIG_FILE_BYTES = 1 << 20  # a TOML configuration is kilobytes; 1 MiB is generous
+NESTING = 32  # nested tables/arrays in a TOML file or a map header (a real one has < 10)
+MAP_HEADER_CHARS = 4 << 20  # the JSON header of a map (a real one is ~10 kB per network)
+
+
+class LimitError(ValueError):
+    """A size that does not fit this machine; the message names the value, the need and the limit."""
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation now (MemAvailable; else free physical pages)."""
+    try:
+        with open("/proc/meminfo", "rb") as f:
+            for line in f:
+                if line.startswith(b"MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 4 << 30  # unknown platform: assume a modest 4 GiB
+
+
+def budget() -> int:
+    """Bytes one run may plan for (a share of `available_memory`)."""
+    return int(available_memory() * SHARE)
+
+
+def size_text(n: float) -> str:
+    """Bytes as text: '512 B', '1.5 KiB', '36 TiB', '8.2e+06 YiB'."""
+    n = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB"):
+        if n < 1024:
+            return f"{n:.0f} {unit}" if unit == "B" or n >= 100 else f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} YiB"
+
+
+def count_text(n: int) -> str:
+    """A whole number with thin groups, '262 144'; huge ones as '1.2e+21'."""
+    return f"{n:,}".replace(",", " ") if n < 10**15 else f"{float(n):.3g}"
+
+
+def _largest(per_unit: float, fixed: float = 0.0, power: int = 1) -> int:
+    """The largest n with fixed + per_unit * n**power <= budget."""
+    room = max(budget() - fixed, 0)
+    return max(int((room / per_unit) ** (1 / power)), 0)
+
+
+# --- the estimates ---------------------------------------------------------------------------------
+
+
+def network_bytes(nodes: int, joints: int) -> int:
+    """One network's state: w (N, 4), θ (N, L), A (N, L, 4), B (N, 4, L) and working copies."""
+    return FLOAT * nodes * (4 + joints + 8 * joints) * 3 + 4096  # x3: the step's temporaries; + generators
+
+
+def lattice_bytes(nodes: int) -> int:
+    """The lattice distances |r - s|² (N, N) and one row of neighbourhoods per network."""
+    return FLOAT * nodes * nodes
+
+
+def check_lattice(nodes: int, what: str) -> None:
+    """`nodes` lattice (or gas) nodes: their N x N distance table must fit."""
+    need = lattice_bytes(nodes)
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(nodes)} nodes need {size_text(need)} for the lattice distances "
+                         f"(N x N); at most {count_text(_largest(FLOAT, power=2))} nodes fit here")
+
+
+def check_networks(seeds: int, nodes: int, joints: int, what: str) -> None:
+    """`seeds` networks of `nodes` nodes for a `joints`-joint arm, learning in lockstep."""
+    per = network_bytes(nodes, joints)
+    need = seeds * per + lattice_bytes(nodes)
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(seeds)} networks of {count_text(nodes)} nodes need "
+                         f"{size_text(need)} for their state; at most "
+                         f"{count_text(_largest(per, lattice_bytes(nodes)))} fit here")
+
+
+def check_targets(targets: int, seeds: int, nodes: int, joints: int, what: str) -> None:
+    """An evaluation of `targets` targets per network: images (K, M, 4), distances to every node in
+    chunks, the moves' joint angles and positions (K, M, L + 7)."""
+    per = FLOAT * seeds * (4 + 3 * (joints + 7)) + FLOAT * min(nodes, 4096)
+    need = targets * per
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(targets)} evaluation targets for {count_text(seeds)} networks need "
+                         f"{size_text(need)}; at most {count_text(_largest(per))} fit here")
+
+
+def check_points(points: int, seeds: int, joints: int, what: str) -> None:
+    """A path of `points` points, traced by each network: targets, joint angles, positions and the
+    arm's frames for the picture (M, L + 2, 4, 4)."""
+    per = FLOAT * (3 + seeds * (joints + 3) + 16 * (joints + 2))
+    need = points * per
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(points)} path points need {size_text(need)}; at most "
+                         f"{count_text(_largest(per))} fit here")
+
+
+def check_evaluations(steps: int, every: int, seeds: int, what: str) -> None:
+    """A learning curve of `steps` steps measured every `every`: (steps / every + 2) rows of K errors
+    each, kept for the CSV and the figure (the steps themselves are streamed, never stored)."""
+    rows = steps // max(every, 1) + 3
+    per = FLOAT * (seeds + 2) + 64  # the row's numbers and its Python bookkeeping
+    need = rows * per
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(rows)} evaluations of {count_text(seeds)} networks need "
+                         f"{size_text(need)} for the curve; at most {count_text(_largest(per) * max(every, 1))} "
+                         f"steps fit here at this --eval-every")
+
+
+def check_joints(joints: int, samples: int, what: str) -> None:
+    """Sampling `samples` poses of a `joints`-joint arm: every joint's frame (S, L + 1, 4, 4)."""
+    per = FLOAT * 16 * (joints + 1) * 3
+    need = samples * per
+    if need > budget():
+        raise LimitError(f"{what}: {count_text(joints)} joints need {size_text(need)} to sample {count_text(samples)} "
+                         f"poses; at most {count_text(max(_largest(per * samples / (joints + 1)) - 1, 0))} "
+                         f"joints fit here")
+
+
+def is_denormal(x: float) -> bool:
+    """True for a nonzero float so small that dividing by it (or by its square) overflows."""
+    return x != 0 and abs(x) < 1e-150
+
+
+def finite_after(x: float, *factors: float) -> bool:
+    """True if x times every factor stays finite (e.g. an extension added to a length, squared)."""
+    value = float(x)
+    for f in factors:
+        value *= f
+    return math.isfinite(value)

@@ -1,0 +1,152 @@
+"""Hostile and damaged map files, crafted one by one: each is one MapFileError line naming the file
+(exit 2 from `vmc reach`), refused before anything big is allocated. The rows of docs/bad-input.md."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import struct
+import zipfile
+
+import numpy as np
+import pytest
+
+from vmc import Config, Learner
+from vmc.cli import main
+from vmc.persistence import MapFileError, load_learner, map_networks, save_learner
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    learner = Learner(Config(lattice_shape=(3, 4, 2)))
+    learner.step(10)
+    return save_learner(learner, tmp_path_factory.mktemp("maps") / "good")
+
+
+def _members(path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as z:
+        return {name: z.read(name) for name in z.namelist()}
+
+
+def _write(path, members, compression=zipfile.ZIP_STORED):
+    with zipfile.ZipFile(path, "w", compression) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return path
+
+
+def _npy(array) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def _refused(path, *fragments) -> str:
+    with pytest.raises(MapFileError) as info:
+        load_learner(path)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message and len(message) < 300, message
+    for fragment in fragments:
+        assert fragment in message, message
+    return message
+
+
+def _header_of(good) -> dict:
+    return json.loads(str(np.load(io.BytesIO(_members(good)["header.npy"]))))
+
+
+def test_a_header_nested_100000_deep_is_refused_before_parsing(good, tmp_path):
+    members = _members(good)
+    members["header.npy"] = _npy(np.array("[" * 100_000 + "]" * 100_000))
+    _refused(_write(tmp_path / "deep.npz", members), "its header nests 100000 deep; at most 32")
+
+
+def test_a_huge_header_is_refused_from_its_declared_size(good, tmp_path):
+    header = _header_of(good)
+    header["urdf_source"] = "x" * 5_000_000
+    members = _members(good)
+    members["header.npy"] = _npy(np.array(json.dumps(header)))
+    _refused(_write(tmp_path / "big.npz", members), "its header is", "characters long")
+
+
+def test_a_damaged_npy_header_is_not_evaluated(good, tmp_path):
+    members = _members(good)
+    data = bytearray(members["state/A.npy"])
+    data[data.index(b"(")] = ord("[")  # what once reached Python's tokenizer (TokenError)
+    members["state/A.npy"] = bytes(data)
+    _refused(_write(tmp_path / "npy.npz", members), "member 'state/A.npy' has a malformed .npy header")
+    objects = b"{'descr': '|O', 'fortran_order': False, 'shape': (1,), }\n"  # pickled objects: never
+    members["state/A.npy"] = b"\x93NUMPY\x01\x00" + struct.pack("<H", len(objects)) + objects + bytes(8)
+    _refused(_write(tmp_path / "obj.npz", members), "malformed .npy header")
+
+
+def test_a_declared_shape_of_a_trillion_numbers_is_refused_without_allocating(good, tmp_path):
+    members = _members(good)
+    head = members["state/w.npy"]
+    text = head[10:10 + struct.unpack("<H", head[8:10])[0]].decode("latin1")
+    big = text.replace("(1, 24, 4)", "(1000000000000, 4)")
+    members["state/w.npy"] = head[:8] + struct.pack("<H", len(big)) + big.encode("latin1") + head[10 + len(text):]
+    _refused(_write(tmp_path / "shape.npz", members), "declares shape [1000000000000, 4] of float64, 29.1 TiB")
+
+
+def test_a_wrong_but_consistent_shape_is_refused_before_reading(good, tmp_path):
+    members = _members(good)
+    members["state/A.npy"] = _npy(np.zeros((1, 24, 3, 5)))
+    _refused(_write(tmp_path / "a.npz", members), "A is float64[1, 24, 3, 5], expected [1, 24, 3, 4]")
+
+
+def test_a_zip_bomb_is_refused_from_its_directory(good, tmp_path):
+    members = _members(good)
+    members["state/bomb.npy"] = b"\x93NUMPY\x01\x00" + struct.pack("<H", 118) + \
+        b"{'descr': '|u1', 'fortran_order': False, 'shape': (50000000,), }".ljust(117) + b"\n" + bytes(50_000_000)
+    bomb = _write(tmp_path / "bomb.npz", members, zipfile.ZIP_DEFLATED)
+    assert bomb.stat().st_size < 1_000_000
+    _refused(bomb, "would unpack to", "at most")
+
+
+def test_an_encrypted_or_foreign_compressed_member_is_refused(good, tmp_path):
+    data = bytearray(good.read_bytes())
+    with zipfile.ZipFile(good) as z:
+        directory = z.start_dir
+    flags = data.index(b"PK\x01\x02", directory) + 8  # the first directory entry's flag bits
+    encrypted = bytearray(data)
+    encrypted[flags] |= 1
+    (tmp_path / "enc.npz").write_bytes(bytes(encrypted))
+    _refused(tmp_path / "enc.npz", "is encrypted")
+    method = bytearray(data)
+    method[flags + 2] = 99  # an unknown compression method (zipfile: NotImplementedError)
+    (tmp_path / "method.npz").write_bytes(bytes(method))
+    _refused(tmp_path / "method.npz", "compression method 99")
+
+
+def test_a_member_of_another_name_is_refused(good, tmp_path):
+    members = _members(good)
+    members["../../etc/passwd"] = b"x"
+    _refused(_write(tmp_path / "name.npz", members), "it holds a member '../../etc/passwd'")
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity"])
+def test_non_numbers_in_the_header_are_refused(good, tmp_path, value):
+    text = json.dumps(_header_of(good)).replace('"t": 10', f'"t": {value}')
+    members = _members(good)
+    members["header.npy"] = _npy(np.array(text))
+    _refused(_write(tmp_path / "nan.npz", members), "header is not valid JSON")
+
+
+def test_devices_and_fifos_are_not_read(tmp_path):
+    _refused("/dev/zero", "not a regular file")
+    fifo = tmp_path / "fifo.npz"
+    os.mkfifo(fifo)
+    _refused(fifo, "not a regular file")
+    with pytest.raises(MapFileError, match="not a regular file"):
+        map_networks(fifo)
+
+
+def test_the_command_line_says_one_line_and_exits_2(good, tmp_path, capsys):
+    members = _members(good)
+    members["header.npy"] = _npy(np.array("{" * 50_000))
+    path = _write(tmp_path / "deep.npz", members)
+    assert main(["reach", "--map", str(path), "0.3", "0.1", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"vmc: error: {path}") and err.count("\n") == 1
