@@ -353,6 +353,27 @@ def _out_dir(path: str) -> str:
     return path
 
 
+def _check_sizes(args) -> None:
+    """Refuse sizes this machine cannot hold (vmc.limits), before anything is built; the joint count
+    is that of the smallest arm here (the arm's own is checked when the configuration has it)."""
+    from . import limits
+
+    nodes = getattr(args, "nodes", None)
+    if nodes is not None:
+        what = f"--nodes {nodes}"
+    else:
+        nodes, what = args.lattice[0] * args.lattice[1] * args.lattice[2], "--lattice " + "x".join(map(str, args.lattice))
+    limits.check_lattice(nodes, what)
+    seeds = getattr(args, "seeds", 1)
+    limits.check_networks(seeds, nodes, 3, f"--seeds {seeds}")
+    if getattr(args, "eval_targets", None) is not None:
+        limits.check_targets(args.eval_targets, seeds, nodes, 3, f"--eval-targets {args.eval_targets}")
+    if isinstance(getattr(args, "steps", None), int) and getattr(args, "eval_every", None) is not None:
+        limits.check_evaluations(args.steps, args.eval_every, seeds, f"--steps {args.steps}")
+    if getattr(args, "points", None) is not None:
+        limits.check_points(args.points, seeds, nodes, 3, f"--points {args.points}")
+
+
 # --- the commands ----------------------------------------------------------------------------------
 
 
@@ -360,6 +381,7 @@ def cmd_curve(args) -> int:
     from .experiments import run_curve
     from .learner import Learner
 
+    _check_sizes(args)
     if args.no_extend:
         extend_at = None
     elif args.extend_at is None:
@@ -411,6 +433,7 @@ def cmd_figures(args) -> int:
     from .experiments import figure_states
     from .plots import plot_figures
 
+    _check_sizes(args)
     config = config_from_args(args, (args.seed,))
     out = _out_dir(args.out)
     states = figure_states(config, args.steps, delta=args.delta, progress=Progress("figures", not args.quiet))
@@ -443,6 +466,7 @@ def cmd_reach(args) -> int:
 def cmd_path(args) -> int:
     from .paths import path_test
 
+    _check_sizes(args)
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
     report = path_test(config, steps=args.steps, n_points=args.points, corrections=args.corrections,
                        out=_out_dir(args.out))
@@ -453,6 +477,7 @@ def cmd_path(args) -> int:
 def cmd_compare(args) -> int:
     from .variants import Change, compare, parse_shift, parse_variant, table
 
+    _check_sizes(args)
     base = config_from_args(args, tuple(range(args.seeds)))
     variants = [parse_variant(token, base) for token in args.variants]
     if args.change == "none":
@@ -487,6 +512,7 @@ def cmd_bench(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError
+    from .limits import LimitError
     from .persistence import MapFileError
     from .robot import RobotModelError
 
@@ -497,7 +523,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return EXIT_USAGE
         return args.run(args)
-    except (UsageError, ConfigError, RobotModelError, MapFileError) as exc:
+    except (UsageError, ConfigError, RobotModelError, MapFileError, LimitError) as exc:
         print(f"vmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...

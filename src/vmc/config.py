@@ -13,6 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .neural_gas import GasConfig
 from .relearn import RelearnConfig
@@ -36,6 +37,16 @@ def _number(name: str, value, *, minimum: float | None = None, positive: bool = 
     if minimum is not None and value < minimum:
         raise ConfigError(f"{name} must be >= {minimum}, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def _check_sizes(shape: tuple[int, int, int], seeds: int) -> None:
+    """The lattice and the networks must fit this machine's memory (vmc.limits)."""
+    nodes = math.prod(shape)
+    try:
+        limits.check_lattice(nodes, f"lattice_shape {shape}")
+        limits.check_networks(seeds, nodes, 3, f"{seeds} seeds")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,6 +279,7 @@ class Config:
             raise ConfigError("seeds must hold at least one seed")
         seeds = tuple(_number("seed", s, minimum=0, integer=True) for s in seeds)
         object.__setattr__(self, "seeds", seeds)
+        _check_sizes(shape, len(seeds))
         object.__setattr__(self, "min_delta_v", _number("min_delta_v", self.min_delta_v, minimum=0))
         if self.metric not in METRICS:
             raise ConfigError(f"unknown metric {self.metric!r}; choose one of {list(METRICS)}")

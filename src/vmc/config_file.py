@@ -26,6 +26,7 @@ import math
 import os
 from pathlib import Path
 
+from . import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .config import INIT_KINDS, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
 from .reach import auto_scene, check_scene
@@ -255,6 +256,10 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
     f = _Fields(source)
     if arm is None:
         arm = _load_arm(f, config.arm, config.ee_link, names.get("arm"))
+    try:
+        limits.check_networks(len(config.seeds), config.n_nodes, arm.n_joints, f"{len(config.seeds)} seeds")
+    except limits.LimitError as exc:
+        f.fail(f"arm {arm.name} ({arm.n_joints} joints):", str(exc))
     for key in ("theta_low", "theta_high"):
         value = getattr(config.init, key)
         if value is not None and len(value) != arm.n_joints:

@@ -78,16 +78,16 @@ def network_bytes(nodes: int, joints: int) -> int:
 
 
 def lattice_bytes(nodes: int) -> int:
-    """The lattice distances |r - s|² (N, N) and one row of neighbourhoods per network."""
-    return FLOAT * nodes * nodes
+    """The lattice distances |r - s|² (N, N), built from the coordinate differences (N, N, 3)."""
+    return FLOAT * 4 * nodes * nodes
 
 
 def check_lattice(nodes: int, what: str) -> None:
     """`nodes` lattice (or gas) nodes: their N x N distance table must fit."""
     need = lattice_bytes(nodes)
     if need > budget():
-        raise LimitError(f"{what}: {count_text(nodes)} nodes need {size_text(need)} for the lattice distances "
-                         f"(N x N); at most {count_text(_largest(FLOAT, power=2))} nodes fit here")
+        raise LimitError(f"{what}: {count_text(nodes)} nodes need {size_text(need)} for the lattice distances"
+                         f"; at most {count_text(_largest(4 * FLOAT, power=2))} nodes fit here")
 
 
 def check_networks(seeds: int, nodes: int, joints: int, what: str) -> None:
@@ -101,19 +101,20 @@ def check_networks(seeds: int, nodes: int, joints: int, what: str) -> None:
 
 
 def check_targets(targets: int, seeds: int, nodes: int, joints: int, what: str) -> None:
-    """An evaluation of `targets` targets per network: images (K, M, 4), distances to every node in
-    chunks, the moves' joint angles and positions (K, M, L + 7)."""
-    per = FLOAT * seeds * (4 + 3 * (joints + 7)) + FLOAT * min(nodes, 4096)
+    """An evaluation of `targets` targets per network: images (K, M, 4), the distances of every
+    image to every node (K, M, N) and the moves' joint angles and positions (K, M, L + 7)."""
+    per = FLOAT * seeds * (2 * nodes + 4 + 3 * (joints + 7))
     need = targets * per
     if need > budget():
-        raise LimitError(f"{what}: {count_text(targets)} evaluation targets for {count_text(seeds)} networks need "
-                         f"{size_text(need)}; at most {count_text(_largest(per))} fit here")
+        raise LimitError(f"{what}: {count_text(targets)} evaluation targets for {count_text(seeds)} networks of "
+                         f"{count_text(nodes)} nodes need {size_text(need)}; at most {count_text(_largest(per))} "
+                         f"fit here")
 
 
-def check_points(points: int, seeds: int, joints: int, what: str) -> None:
-    """A path of `points` points, traced by each network: targets, joint angles, positions and the
-    arm's frames for the picture (M, L + 2, 4, 4)."""
-    per = FLOAT * (3 + seeds * (joints + 3) + 16 * (joints + 2))
+def check_points(points: int, seeds: int, nodes: int, joints: int, what: str) -> None:
+    """A path of `points` points, traced by each network in turn: targets, their distances to every
+    node (M, N), joint angles and positions, and the arm's frames for the picture (M, L + 2, 4, 4)."""
+    per = FLOAT * (3 + 2 * nodes + seeds * (joints + 3) + 16 * (joints + 2))
     need = points * per
     if need > budget():
         raise LimitError(f"{what}: {count_text(points)} path points need {size_text(need)}; at most "

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .config import ConfigError, WorkSpace
 from .robot import ArmModel
@@ -100,6 +101,7 @@ def unreachable(arm: ArmModel, workspace: WorkSpace, n_probe: int = 400,
 def check_scene(arm: ArmModel, workspace: WorkSpace, cameras: StereoPair, field: str = "work space",
                 reach: bool = True) -> None:
     """Raise ConfigError if the arm cannot reach the box (with `reach`) or the cameras cannot see it in depth."""
+    _check_joints(arm, 4096)  # the learner's first poses are drawn 4096 at a time
     for i, cam in enumerate(cameras.cameras, start=1):
         behind = ~cam.in_front(workspace.corners())
         if behind.any():
@@ -139,6 +141,14 @@ _CENTRE_X = (0.3, 0.35, 0.25, 0.4, 0.45, 0.5)
 _CENTRE_Z = (0.115, 0.15, 0.08, 0.2, 0.25)
 
 
+def _check_joints(arm: ArmModel, samples: int) -> None:
+    """Sampling `samples` poses of the arm must fit this machine's memory (vmc.limits)."""
+    try:
+        limits.check_joints(arm.n_joints, samples, f"arm {arm.name}")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 def auto_scene(arm: ArmModel, shrink: float = 0.85, tries: int = 12) -> tuple[WorkSpace, StereoPair]:
     """A work-space box and two cameras for `arm`, scaled like the book's set-up.
 
@@ -149,6 +159,7 @@ def auto_scene(arm: ArmModel, shrink: float = 0.85, tries: int = 12) -> tuple[Wo
     box (focal length 0.05, so images are as large as the book's). Raises ConfigError if no box in
     front of the base can be reached.
     """
+    _check_joints(arm, 20_000)
     base = base_point(arm)
     scale = horizontal_reach(arm) / BOOK_REACH
     if not scale > 1e-6:
