@@ -49,6 +49,11 @@ def _check_sizes(shape: tuple[int, int, int], seeds: int) -> None:
         raise ConfigError(str(exc)) from None
 
 
+def _within(name: str, value: float, low: float, high: float) -> None:
+    if not low <= value <= high:
+        raise ConfigError(f"{name} must lie in [{low:g}, {high:g}], got {value!r}")
+
+
 @dataclasses.dataclass(frozen=True)
 class Schedule:
     """x(t) = x_i (x_f / x_i)^(t / t_max), held at x_f past t_max (SPEC.md §4).
@@ -65,6 +70,11 @@ class Schedule:
         object.__setattr__(self, "initial", _number(f"{self.name} initial", self.initial, minimum=0))
         object.__setattr__(self, "final", _number(f"{self.name} final", self.final, minimum=0))
         object.__setattr__(self, "t_max", _number(f"{self.name} t_max", self.t_max, positive=True))
+        for end in ("initial", "final"):  # x_f / x_i and 1 / σ² must stay finite and nonzero
+            value = getattr(self, end)
+            if value and not limits.SCHEDULE_LOW <= value <= limits.SCHEDULE_HIGH:
+                raise ConfigError(f"{self.name} {end} must be 0 or between {limits.SCHEDULE_LOW:g} and "
+                                  f"{limits.SCHEDULE_HIGH:g} (the rule divides by it), got {value!r}")
         if (self.initial == 0) != (self.final == 0):
             raise ConfigError(
                 f"{self.name}: initial and final must both be > 0, or both 0 (got {self.initial}, {self.final})"
@@ -211,10 +221,18 @@ class InitConfig:
             raise ConfigError(f"unknown init kind {self.kind!r}; choose one of {list(INIT_KINDS)}")
         if self.a_range is not None:
             object.__setattr__(self, "a_range", _number("init a_range", self.a_range, minimum=0))
+            _within("init a_range", self.a_range, 0, limits.A_RANGE_MAX)
         for field in ("theta_low", "theta_high"):
             value = getattr(self, field)
             if value is not None:
                 object.__setattr__(self, field, tuple(_number(f"init {field}", v) for v in value))
+                for v in value:
+                    _within(f"init {field}", v, -limits.THETA_MAX, limits.THETA_MAX)
+        low, high = self.theta_low, self.theta_high
+        if low is not None and high is not None and len(low) == len(high):
+            for j, (lo, hi) in enumerate(zip(low, high)):
+                if not hi > lo:  # an empty box of initial angles: no pose could ever be drawn
+                    raise ConfigError(f"init theta_high[{j}] must exceed theta_low[{j}] = {lo!r}, got {hi!r}")
 
     @property
     def a_scale(self) -> float:
@@ -287,6 +305,7 @@ class Config:
             object.__setattr__(self, "max_theta_step",
                                _number("max_theta_step", self.max_theta_step, positive=True))
         object.__setattr__(self, "extension", _number("extension", self.extension))
+        _within("extension", self.extension, -limits.EXTENSION_MAX, limits.EXTENSION_MAX)
         if self.null_space not in NULL_SPACE_MODES:
             raise ConfigError(f"unknown null_space {self.null_space!r}; choose one of {list(NULL_SPACE_MODES)}")
         for field in ("null_space_gain", "midrange_gain"):
