@@ -27,6 +27,10 @@ class UsageError(Exception):
     """A bad command-line value; printed as one line, exit status 2."""
 
 
+class OutputError(Exception):
+    """An output that could not be written after the work (a full disk); one line, exit status 1."""
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (`vmc: error: ...`) instead of usage + message."""
 
@@ -345,11 +349,45 @@ class Progress:
         self.stream.flush()
 
 
-def _out_dir(path: str) -> str:
+def _out_dir(path: str, flag: str = "--out", need: int = 4 << 20) -> str:
+    """Create the output folder and check, before any work, that it takes files and has `need`
+    bytes free (outputs that fail after an hour of learning are worse than a refusal now)."""
+    from .persistence import check_writable
+
+    if not path:
+        raise UsageError(f"{flag} '': give a folder")
     try:
         os.makedirs(path, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"cannot create output directory {path!r}: {exc.strerror}") from None
+    check_writable(path, need, flag)
+    return path
+
+
+def _check_save_final(target: str | None, need: int) -> None:
+    """--save-final FILE: a file name in an existing folder that takes a map of `need` bytes."""
+    from .persistence import check_writable
+
+    if target is None:
+        return
+    folder = os.path.dirname(os.path.abspath(target)) if target else ""
+    if not target or target.endswith(os.sep) or os.path.isdir(target):
+        raise UsageError(f"--save-final {target!r}: give a file name (like maps/run1.npz)")
+    if not os.path.isdir(folder):
+        raise UsageError(f"--save-final {target}: folder {os.path.dirname(target)!r} does not exist")
+    check_writable(folder, need, f"--save-final {target}")
+
+
+def _written(path: str, write) -> str:
+    """write(path), removing a half-written file if it fails (a full disk after the work)."""
+    try:
+        write(path)
+    except OSError as exc:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc} (nothing half-written is left)") from None
     return path
 
 
@@ -378,6 +416,7 @@ def _check_sizes(args) -> None:
 
 
 def cmd_curve(args) -> int:
+    from . import limits
     from .experiments import run_curve
     from .learner import Learner
 
@@ -390,10 +429,10 @@ def cmd_curve(args) -> int:
         extend_at = args.extend_at or None
     if extend_at is not None and extend_at > args.steps:
         raise UsageError(f"--extend-at {extend_at} lies beyond --steps {args.steps} (use --no-extend to skip)")
+    nodes = args.nodes or args.lattice[0] * args.lattice[1] * args.lattice[2]
+    _check_save_final(args.save_final, args.seeds * limits.network_bytes(nodes, 3) // 3)
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
     out = _out_dir(args.out)
-    if args.save_final is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.save_final))):
-        raise UsageError(f"--save-final {args.save_final}: folder {os.path.dirname(args.save_final)!r} does not exist")
     if args.shift_at is not None:
         from .variants import change_from_args, curve_with_change
 
@@ -403,17 +442,15 @@ def cmd_curve(args) -> int:
     learner = Learner(config)
     curve = run_curve(config, steps=args.steps, extend_at=extend_at, eval_every=args.eval_every,
                       eval_targets=args.eval_targets, progress=Progress("curve", not args.quiet), learner=learner)
-    csv_path = os.path.join(out, "curve.csv")
-    curve.write_csv(csv_path)
-    written = [csv_path]
+    written = [_written(os.path.join(out, "curve.csv"), curve.write_csv)]
     if not args.no_plot:
         from .plots import plot_curve
 
         png = os.path.join(out, "curve.png")
         sigma_out = config.schedules.sigma_out
-        plot_curve(curve, png, title=f"{os.path.basename(config.arm)}: positioning error, {len(curve.seeds)} seed(s), "
-                                     f"σ' {sigma_out.initial:g} → {sigma_out.final:g}")
-        written.append(png)
+        title = (f"{os.path.basename(config.arm)}: positioning error, {len(curve.seeds)} seed(s), "
+                 f"σ' {sigma_out.initial:g} → {sigma_out.final:g}")
+        written.append(_written(png, lambda p: plot_curve(curve, p, title=title)))
     print(curve.summary())
     if args.save_final is not None:
         from .persistence import save_learner
@@ -526,6 +563,9 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, ConfigError, RobotModelError, MapFileError, LimitError) as exc:
         print(f"vmc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OutputError as exc:
+        print(f"vmc: error: {exc}", file=sys.stderr)
+        return 1
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...
         if os.environ.get("VMC_DEBUG"):
             raise

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import stat
 from pathlib import Path
 
 from . import limits
@@ -143,8 +144,12 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
     """
     path = Path(path)
     try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
+        data = tomllib.loads(_config_text(path))
+        limits.check_nesting(data, f"{path.name}: not valid TOML here")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+    except RecursionError:
+        raise ConfigError(f"{path.name}: not valid TOML here (nested deeper than {limits.NESTING})") from None
     except FileNotFoundError:
         raise ConfigError(f"config file not found: {path}") from None
     except IsADirectoryError:
@@ -161,6 +166,21 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
             isinstance(data.get("learning"), dict) and "seeds" in data["learning"]):
         seeds = default_seeds
     return config_from_dict(data, source=path.name, base_dir=path.parent, seeds=seeds, check_scene=check)
+
+
+def _config_text(path: Path) -> str:
+    """The file's text: a regular file of at most `limits.CONFIG_FILE_BYTES` (never a device or FIFO)."""
+    info = path.stat()
+    if stat.S_ISDIR(info.st_mode):
+        raise IsADirectoryError(path)
+    if not stat.S_ISREG(info.st_mode):
+        raise ConfigError(f"config file {path} is not a regular file (a device, FIFO or socket)")
+    with open(path, "rb") as f:
+        data = f.read(limits.CONFIG_FILE_BYTES + 1)
+    if len(data) > limits.CONFIG_FILE_BYTES:
+        raise ConfigError(f"config file {path} is larger than {limits.size_text(limits.CONFIG_FILE_BYTES)} "
+                          f"(a configuration is kilobytes)")
+    return data.decode("utf-8")
 
 
 def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.PathLike | None = None,

@@ -149,6 +149,19 @@ def check_joints(joints: int, samples: int, what: str) -> None:
                          f"joints fit here")
 
 
+def check_nesting(data, what: str, most: int = NESTING) -> None:
+    """Refuse lists and dicts nested deeper than `most` (walked without recursion)."""
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > most:
+            raise LimitError(f"{what} (nested deeper than {most})")
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
+
+
 def is_denormal(x: float) -> bool:
     """True for a nonzero float so small that dividing by it (or by its square) overflows."""
     return x != 0 and abs(x) < 1e-150

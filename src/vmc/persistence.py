@@ -21,14 +21,17 @@ are accepted, so nothing can be read or written outside the maps folder.
 from __future__ import annotations
 
 import dataclasses
+import glob
 import io
 import json
-import os
 import math
+import os
 import re
+import shutil
 import stat
 import struct
 import tempfile
+import time
 import zipfile
 import zlib
 from pathlib import Path
@@ -247,6 +250,7 @@ def save_learner(learner: Learner, path: str | os.PathLike, *, allow_diverged: b
         raise MapFileError(f"cannot save map {path}: folder {folder} does not exist")
     if path.is_dir():
         raise MapFileError(f"cannot save map {path}: it is a folder")
+    sweep_temporaries(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
@@ -264,6 +268,39 @@ def save_learner(learner: Learner, path: str | os.PathLike, *, allow_diverged: b
         _remove(tmp)
         raise
     return path
+
+
+def check_writable(folder: str | os.PathLike, need: int, what: str) -> None:
+    """Raise MapFileError unless `folder` takes a new file and has `need` bytes free (checked by
+    writing and removing a probe file, so read-only mounts and permissions are both seen)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".vmc-probe.", suffix=".tmp", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise MapFileError(f"{what}: cannot write in {folder}: {exc.strerror or exc}") from None
+    free = shutil.disk_usage(folder).free
+    if free < need:
+        raise MapFileError(f"{what}: {folder} has {limits.size_text(free)} free, {limits.size_text(need)} are needed")
+
+
+def sweep_temporaries(path: Path, older_than: float = 60.0) -> list[Path]:
+    """Remove `.NAME.*.tmp` files a killed save of `path` left next to it (older than `older_than`
+    seconds, so a save under way in another process is not disturbed); returns those removed."""
+    removed = []
+    now = time.time()
+    try:
+        candidates = list(path.parent.glob(f".{glob.escape(path.name)}.*.tmp"))
+    except OSError:
+        return removed
+    for tmp in candidates:
+        try:
+            if tmp.is_file() and not tmp.is_symlink() and now - tmp.stat().st_mtime > older_than:
+                tmp.unlink()
+                removed.append(tmp)
+        except OSError:
+            pass
+    return removed
 
 
 # --- plain values as JSON (configuration dataclasses included) -----------------------------------
