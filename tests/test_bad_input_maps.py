@@ -150,3 +150,11 @@ def test_the_command_line_says_one_line_and_exits_2(good, tmp_path, capsys):
     assert main(["reach", "--map", str(path), "0.3", "0.1", "0.1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"vmc: error: {path}") and err.count("\n") == 1
+
+
+def test_an_arm_extension_beyond_any_arm_is_refused(good, tmp_path):
+    header = _header_of(good)
+    header["extension"] = 1e200  # once saved by `--extension 1e200`: every page of the app went blank
+    members = _members(good)
+    members["header.npy"] = _npy(np.array(json.dumps(header)))
+    _refused(_write(tmp_path / "long.npz", members), "arm extension 1e+200")

@@ -732,7 +732,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
             raise MapFileError(f"{path} is corrupted (state {name!r} is {value.dtype}{list(value.shape)}, "
                                f"this learner has {current.dtype}{list(current.shape)})")
     extension = header.get("extension")
-    if extension is not None and not (isinstance(extension, (int, float)) and np.isfinite(extension)):
+    if extension is not None and not (isinstance(extension, (int, float)) and not isinstance(extension, bool)
+                                      and abs(extension) <= limits.EXTENSION_MAX):
         raise MapFileError(f"{path} is corrupted (arm extension {extension!r})")
 
     # All checked: fill the new learner.
