@@ -106,6 +106,12 @@ def main(argv=None) -> None:
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"{PROG}: error: {text}", file=sys.stderr)
         raise SystemExit(2) from None
+    from .guard import bind_problem
+
+    problem = bind_problem(args.host, args.port)  # viser reads every bind error as "port busy" and hangs
+    if problem:
+        print(f"{PROG}: error: {problem}", file=sys.stderr)
+        raise SystemExit(2)
     robots = dict([custom]) if custom else None
     robot = args.robot or (custom[0] if custom else "arm3")
     serve(host=args.host, port=args.port, robot=robot, seed=args.seed, run=args.run, robots=robots,

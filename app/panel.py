@@ -25,6 +25,7 @@ import viser
 from vmc import ConfigError
 from vmc.persistence import MapFileError, list_maps, safe_map_path
 
+from .guard import bounded
 from .picture import picture_size, render
 from .session import SCHEDULE_FIELDS, Reach, Session
 
@@ -209,11 +210,13 @@ class Panel:
             lo, hi, step = SCHEDULE_RANGES[field]
             for end in ("initial", "final"):
                 key = f"{field}_{end}"
-                handle = self._control(gui.add_slider(f"{SCHEDULE_LABELS[field]} {end}", min=lo, max=hi, step=step,
-                                                      initial_value=getattr(getattr(sch, field), end)))
+                value = getattr(getattr(sch, field), end)
+                handle = self._control(gui.add_slider(f"{SCHEDULE_LABELS[field]} {end}", min=lo,
+                                                      max=slider_top(hi, value), step=step, initial_value=value))
                 self._on_update(handle, lambda e, key=key: self._set_schedule(key, e.target.value))
                 self.schedule_inputs[key] = handle
-        self.t_max = self._control(gui.add_number("t_max", initial_value=sch.eps.t_max, min=1, step=100))
+        self.t_max = self._control(gui.add_number("t_max", initial_value=sch.eps.t_max, min=min(1, sch.eps.t_max),
+                                                  step=100))
         self._on_update(self.t_max, lambda e: self._set_schedule("t_max", e.target.value))
         self.schedule_values = gui.add_markdown("")
 
@@ -387,7 +390,9 @@ class Panel:
         try:
             for key, handle in self.schedule_inputs.items():
                 field, end = key.rsplit("_", 1)
-                handle.value = getattr(getattr(snap.schedules, field), end)
+                value = getattr(getattr(snap.schedules, field), end)
+                handle.max = slider_top(SCHEDULE_RANGES[field][1], value)  # a loaded map's σ = 8 fits too
+                handle.value = value
             self.t_max.value = snap.schedules.eps.t_max
             if tuple(self.robot.options) != snap.robots:
                 self.robot.options = snap.robots
@@ -406,6 +411,15 @@ class Panel:
         self._synced = synced
 
 
+def slider_top(default: float, value: float) -> float:
+    """The slider's upper end: its default, or above `value` when a configuration lies beyond it
+    (a valid configuration never crashes the panel)."""
+    if value <= default:
+        return float(default)
+    unit = 10.0 ** math.floor(math.log10(value * 1.5))
+    return math.ceil(value * 1.5 / unit) * unit  # 8 -> 20, 1000 -> 2000
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
@@ -420,9 +434,9 @@ def status_line(snap, error: str = "") -> str:
     parts.append(f"{snap.rate:,.0f} steps/s" if snap.running else "paused")
     parts.append(f"{snap.robot}, seed {snap.seed}" + (", last segment extended" if snap.extended else ""))
     if error:
-        parts.append(f"⚠ {error}")
+        parts.append(f"⚠ {bounded(error)}")
     elif snap.message:
-        parts.append(snap.message)
+        parts.append(bounded(snap.message))
     return " · ".join(parts)
 
 

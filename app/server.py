@@ -16,6 +16,7 @@ import time
 import numpy as np
 import viser
 
+from .guard import MessageGuard, bounded
 from .panel import Panel
 from .scene import Scene
 from .session import Session
@@ -55,6 +56,7 @@ class App:
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
         self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only,
                            shadows=shadows)
+        self.guard = MessageGuard(self.server, self._refused_input)  # every client's value checked first
         self.push_hz = push_hz
         self.pushes = 0
         self._last_key = None
@@ -65,6 +67,9 @@ class App:
         self._thread.start()
         if run:
             self.session.run()
+
+    def _refused_input(self, line: str) -> None:
+        self.panel.error = bounded(line)
 
     @property
     def port(self) -> int:
@@ -96,7 +101,7 @@ class App:
             try:
                 self.push(force=False)
             except Exception as exc:  # never let one bad frame kill the display; say what happened
-                self.panel.error = f"drawing failed: {type(exc).__name__}: {exc}"
+                self.panel.error = bounded(f"drawing failed: {type(exc).__name__}: {exc}")
             due = max(due + period, time.perf_counter())  # never try to catch up on missed frames
             self._stop.wait(due - time.perf_counter())
 

@@ -32,8 +32,9 @@ import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
 from vmc.paths import smoothness, trace_diagonal
-from vmc.persistence import load_learner, map_networks, save_learner, set_live_state
+from vmc.persistence import MapFileError, load_learner, map_networks, save_learner, set_live_state
 
+from .guard import bounded
 from .history import ErrorHistory
 from .learner_link import LearnerLink
 
@@ -365,11 +366,10 @@ class Session:
         for name, base in self._robots.items():
             if same(base.arm, config.arm) and base.ee_link == config.ee_link:
                 return name
-        name = Path(str(config.arm)).stem or "map"
-        while name in self._robots:
-            name += "'"
-        self._robots[name] = config.replace(seeds=(0,))
-        return name
+        # A map names only robots of this app: its header could name any path (e.g. /etc/passwd),
+        # which Reset would then read and show to every visitor.
+        raise MapFileError(f"the map was learned with arm {bounded(str(config.arm), 60)!r}, which is not one of "
+                           f"this app's robots ({', '.join(self._robots)}); start the app with that arm (--urdf)")
 
     def set_schedules(self, t_max: float | None = None, **values: float) -> Schedules:
         """Change schedule values (eps_initial=..., sigma_out_final=..., t_max=...) of the running learner.

@@ -82,11 +82,13 @@ def safe_map_path(folder: str | os.PathLike, name: str) -> Path:
         raise MapFileError("map name is empty")
     if len(name) > _MAX_NAME:
         raise MapFileError(f"map name {shown!r} is longer than {_MAX_NAME} characters")
-    if not _NAME_RE.match(name) or name != name.strip() or ".." in name:
+    if not _NAME_RE.match(name) or name != name.strip() or ".." in name or name.endswith("."):
         raise MapFileError(
             f"map name {shown!r} is not a plain file name (letters, digits, '.', '_', '-', spaces; "
-            f"no paths, no leading dot)")
-    if not name.lower().endswith(SUFFIX):
+            f"no paths, no leading or trailing dot)")
+    if name.lower().endswith(SUFFIX):  # "UPPER.NPZ" is saved, listed and loaded as "UPPER.npz"
+        name = name[:-len(SUFFIX)] + SUFFIX
+    else:
         name += SUFFIX
     root = Path(folder).resolve()
     path = (root / name).resolve()

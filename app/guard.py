@@ -1,0 +1,157 @@
+"""What a client sends is checked before viser or the panel acts on it; what the app shows is bounded.
+
+A browser sends GUI values of the right shape, but anything that speaks websocket can send any
+value: a 4-element "Move dx, dy, dz", a string for a slider, a list for a checkbox, NaN, a
+megabyte of text, a property other than the value (`disabled`). `MessageGuard` sits in front of
+viser's own handlers of GUI and transform-control updates and lets through only what the
+element could have sent itself: the value, of the element's type and length, finite, within
+the slider's range, one of the dropdown's options, text of bounded length. Anything else is
+refused in one line (`on_refused`, shown in the status line) and counted; nothing changes.
+
+`bounded(text)` cuts any text the page shows; `shown_number(x)` writes a number for the page,
+non-finite ones as text (a JSON `Infinity` once made every new page blank).
+`bind_problem(host, port)` says in one line why the server could not listen there.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import socket
+from typing import Callable
+
+from viser import _messages
+
+TEXT_MAX = 300  # characters of any one message in the status line
+VALUE_TEXT_MAX = 200  # characters a client may put in a text input (a map name needs 128)
+GUARDED = (_messages.GuiUpdateMessage, _messages.TransformControlsUpdateMessage)
+
+
+def bounded(text: str, limit: int = TEXT_MAX) -> str:
+    """`text` on one line and at most `limit` characters (a hostile name may be megabytes long)."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def shown_number(x: float, fmt: str = ".4f") -> str:
+    """A number as text for the page: 'nan', 'inf' and '-inf' are written out, never sent as numbers."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return "?"
+    return format(x, fmt) if math.isfinite(x) else str(x)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def value_problem(impl, value) -> str | None:
+    """Why `value` is not one the GUI element (viser's handle state `impl`) could send; None if it is."""
+    current = impl.value
+    props = getattr(impl, "props", impl)  # viser keeps label, min, max, options in the props
+    label = getattr(props, "label", "?")
+    if isinstance(current, bool):  # checkboxes; buttons send True
+        return None if isinstance(value, bool) else f"{label!r} takes true or false, got {_shown(value)}"
+    if isinstance(current, tuple):
+        if not isinstance(value, (list, tuple)) or len(value) != len(current):
+            return f"{label!r} takes {len(current)} numbers, got {_shown(value)}"
+        if not all(_is_number(v) for v in value):
+            return f"{label!r} takes {len(current)} finite numbers, got {_shown(value)}"
+        return None
+    if isinstance(current, (int, float)):
+        if not _is_number(value):
+            return f"{label!r} takes a finite number, got {_shown(value)}"
+        low, high = getattr(props, "min", None), getattr(props, "max", None)
+        if (low is not None and value < low) or (high is not None and value > high):
+            return f"{label!r} takes a number in [{low}, {high}], got {_shown(value)}"
+        return None
+    if isinstance(current, str):
+        if not isinstance(value, str):
+            return f"{label!r} takes text, got {_shown(value)}"
+        options = getattr(props, "options", None)
+        if options is not None and value not in options:
+            return f"{label!r} takes one of its {len(options)} choices, got {_shown(value)}"
+        if len(value) > VALUE_TEXT_MAX:
+            return f"{label!r} takes at most {VALUE_TEXT_MAX} characters, got {len(value)}"
+        return None
+    return None  # an element of a kind the panel does not use: viser's own handling
+
+
+def _shown(value) -> str:
+    return bounded(repr(value), 40)
+
+
+class MessageGuard:
+    """Checks GUI and transform-control updates from clients before viser's handlers run.
+
+    `refused` and `accepted` count the messages; `on_refused(line)` hears every refusal."""
+
+    def __init__(self, server, on_refused: Callable[[str], None] = lambda line: None):
+        self.server = server
+        self.on_refused = on_refused
+        self.refused = 0
+        self.accepted = 0
+        # viser hands every incoming message to the server's handlers and to the client's own
+        # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
+        ws = server._websock_server
+        ws._handle_incoming_message = self._wrap(ws._handle_incoming_message, tell=True)
+        ws.on_client_connect(self._guard_client)
+
+    def _guard_client(self, connection) -> None:
+        connection._handle_incoming_message = self._wrap(connection._handle_incoming_message, tell=False)
+
+    def _wrap(self, handle, tell: bool):
+        async def guarded(client_id, message) -> None:
+            if isinstance(message, GUARDED):
+                try:
+                    problem = self.problem(message)
+                except Exception as exc:  # so malformed that looking at it fails: refused too
+                    problem = f"a malformed message ({type(exc).__name__})"
+                if tell:
+                    if problem is None:
+                        self.accepted += 1
+                    else:
+                        self.refused += 1
+                        self.on_refused(f"refused a client's input: {problem}")
+                if problem is not None:
+                    return
+            result = handle(client_id, message)
+            if inspect.isawaitable(result):
+                await result
+        return guarded
+
+    def problem(self, message) -> str | None:
+        """Why `message` is refused, or None."""
+        if isinstance(message, _messages.GuiUpdateMessage):
+            if not isinstance(message.uuid, str) or not isinstance(message.updates, dict):
+                return "a GUI update without an element id and a table of values"
+            handle = self.server.gui._gui_input_handle_from_uuid.get(message.uuid)
+            if handle is None:
+                return None  # an element that is gone: viser ignores it
+            if set(message.updates) != {"value"}:
+                return f"a client may change only an element's value, not {_shown(sorted(map(str, message.updates)))}"
+            return value_problem(handle._impl, message.updates["value"])
+        if isinstance(message, _messages.TransformControlsUpdateMessage):
+            if not isinstance(message.name, str):
+                return "a transform update without a name"
+            for field, n in (("wxyz", 4), ("position", 3)):
+                value = getattr(message, field, None)
+                if not isinstance(value, (list, tuple)) or len(value) != n or not all(_is_number(v) for v in value):
+                    return f"the target's {field} takes {n} finite numbers, got {_shown(value)}"
+        return None
+
+
+def bind_problem(host: str, port: int) -> str | None:
+    """None if a server can listen on (host, port) (a busy port is fine: viser moves up); else why not."""
+    try:
+        infos = socket.getaddrinfo(host, port or None, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except (socket.gaierror, UnicodeError, OSError) as exc:
+        return f"--host {host}: not an address of this machine ({getattr(exc, 'strerror', None) or exc})"
+    family, kind, proto, _, address = infos[0]
+    try:
+        with socket.socket(family, kind, proto) as probe:
+            probe.bind((address[0], 0) + tuple(address[2:]))
+    except OSError as exc:
+        return f"--host {host}: cannot listen there ({exc.strerror or exc})"
+    return None

@@ -1,0 +1,186 @@
+"""Raw websocket values from a client that is not a browser: each is refused in one line (and
+nothing changes) or applied exactly as the browser's own would be. A real websocket client talks
+to the running server. Also: bounded text, map names, robots from a map, sliders, the host."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import msgspec
+import numpy as np
+import pytest
+import viser
+from websockets.sync.client import connect
+
+from vmc import Config, Learner, Schedules
+from vmc.persistence import save_learner
+
+from app.guard import bind_problem, bounded, shown_number, value_problem
+from app.panel import slider_top, status_line
+from app.server import App
+from helpers import wait_until
+
+
+WIDE = "arm3, wide σ"
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    # Started with a valid configuration beyond the sliders' default range (σ initial 8, t_max 0.5):
+    # once "add_slider: initial_value (8.0) is outside of [min, max] = [0.0, 6.0]".
+    wide = Config(schedules=Schedules.from_values(t_max=0.5, sigma_initial=8.0))
+    app = App(port=0, environment_map=False, robots={WIDE: wide}, robot=WIDE,
+              maps_dir=tmp_path_factory.mktemp("maps"))
+    yield app
+    app.close()
+
+
+def test_a_configuration_beyond_the_sliders_starts(app):
+    sigma = app.panel.schedule_inputs["sigma_initial"]
+    assert sigma.value == 8.0 and sigma.max == 20.0 and app.panel.t_max.value == 0.5
+    assert slider_top(6.0, 3.0) == 6.0 and slider_top(6.0, 1000.0) == 2000.0
+
+
+def test_a_map_names_only_robots_of_the_app(app, tmp_path):
+    from test_bad_input_maps import _header_of, _members, _npy, _write
+
+    good = save_learner(Learner(Config(lattice_shape=(3, 4, 2))), tmp_path / "good")
+    header = _header_of(good)
+    header["config"]["fields"]["arm"] = "/etc/passwd"
+    members = _members(good)
+    members["header.npy"] = _npy(np.array(json.dumps(header)))
+    _write(app.panel.maps_dir / "evil.npz", members)
+    robots = app.session.snapshot().robots
+    assert app.panel.load_map("evil") is None
+    assert "learned with arm '/etc/passwd', which is not one of this app's robots" in app.panel.error
+    assert app.session.snapshot().robots == robots and app.session.robot == WIDE
+
+
+def test_map_names_are_saved_as_they_are_listed_and_loaded(app):
+    panel = app.panel
+    assert panel.save_map("x.") is None and "no leading or trailing dot" in panel.error
+    written = panel.save_map("UPPER.NPZ")
+    assert written.name == "UPPER.npz" and "UPPER.npz" in panel._list_maps()
+    assert panel.load_map("UPPER.NPZ") is not None and panel.error == ""
+
+
+class Client:
+    """A websocket client speaking viser's wire format, reading (and dropping) what the server sends."""
+
+    def __init__(self, port: int):
+        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None, compression=None)
+        self._reader = threading.Thread(target=self._drain, daemon=True)
+        self._reader.start()
+
+    def _drain(self):
+        try:
+            while True:
+                self.ws.recv()
+        except Exception:
+            pass
+
+    def send(self, kind: str, **fields):
+        self.ws.send(msgspec.msgpack.encode({"type": kind, **fields}))
+
+    def close(self):
+        self.ws.close()
+
+
+def _uuid(handle) -> str:
+    return handle._impl.uuid
+
+
+def _settle(app, count: int):
+    assert wait_until(lambda: app.guard.refused + app.guard.accepted >= count, 10, poll=0.01)
+    time.sleep(0.05)
+
+
+def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
+    panel = app.panel
+    move, turn, sigma = panel.nudge_shift, panel.nudge_turn, panel.schedule_inputs["sigma_initial"]
+    cases = [  # (handle, value sent, applied?)
+        (move, [0.01, 0.0, 0.0, 5.0], False),  # 4 elements: once a TypeError in shift_camera
+        (move, [0.01, 0.0], False),  # 2: once shifted the yaw into dz
+        (move, ["a", 0, 0], False), (move, [float("nan"), 0, 0], False), (move, [True, 0, 0], False),
+        (move, "0.01,0,0", False), (move, None, False), (move, {"x": 1}, False),
+        (move, [0.015, 0.0, 0.005], True),
+        (turn, [1, 2, 3], False), (turn, [float("inf"), 0], False), (turn, [1.5, 0.5], True),
+        (sigma, "3", False), (sigma, [3.0], False), (sigma, float("nan"), False), (sigma, 1e308, False),
+        (sigma, -1.0, False), (sigma, True, False), (sigma, 2.5, True),
+        (panel.show_crosses, 1, False), (panel.show_crosses, "yes", False), (panel.show_crosses, [], False),
+        (panel.show_crosses, True, True),
+        (panel.robot, "/etc/passwd", False), (panel.robot, 3, False), (panel.robot, ["arm3"], False),
+        (panel.map_name, 5, False), (panel.map_name, "x" * 10_000, False), (panel.map_name, "fine-name", True),
+        (panel.seed, "1", False), (panel.seed, -1, False), (panel.seed, float("inf"), False), (panel.seed, 2.0, True),
+        (panel.speed, 99.0, False), (panel.speed, 3.0, True),
+    ]
+    client = Client(app.port)
+    try:
+        before = app.guard.refused + app.guard.accepted
+        sent = 0
+        for handle, value, applied in cases:
+            old = handle.value
+            client.send("GuiUpdateMessage", uuid=_uuid(handle), updates={"value": value})
+            sent += 1
+            _settle(app, before + sent)
+            if applied:
+                assert handle.value == (tuple(value) if isinstance(value, list) else value), (handle.label, value)
+            else:
+                assert handle.value == old, (handle.label, value)
+                assert panel.error.startswith("refused a client's input: ") and "\n" not in panel.error
+                assert len(panel.error) <= 300
+        # other properties than the value (re-enabling a control), unknown ids, a malformed update
+        for updates in ({"disabled": False}, {"value": 1.0, "max": 1e9}):
+            client.send("GuiUpdateMessage", uuid=_uuid(sigma), updates=updates)
+            sent += 1
+            _settle(app, before + sent)
+            assert "may change only an element's value" in panel.error
+        client.send("GuiUpdateMessage", uuid=["not", "text"], updates={"value": 1})
+        sent += 1
+        # (a position of text never reaches the app: viser's decoder closes that connection)
+        for position in ([0.3, 0.1], [float("nan"), 0, 0], [float("inf"), 0, 0]):
+            client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0], position=position)
+            sent += 1
+        _settle(app, before + sent)
+        assert "finite numbers" in panel.error
+        counted = app.guard.refused + app.guard.accepted - before
+        refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3
+        print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
+        assert counted == sent
+        # the page keeps working: a valid nudge moves camera 2 by what was accepted
+        panel.nudge()
+        assert app.session.snapshot().cameras_moved
+    finally:
+        client.close()
+        app.session.restore_cameras()
+
+
+def test_value_checks_follow_the_element():
+    class Slider:
+        value, label, min, max = 1.0, "σ", 0.0, 6.0
+        props = None
+
+    Slider.props = Slider
+    assert value_problem(Slider, 2.0) is None
+    assert "in [0.0, 6.0]" in value_problem(Slider, 7.0)
+
+
+def test_text_the_page_shows_is_bounded_and_numbers_are_text():
+    assert len(bounded("x" * 10_000_000)) == 300 and "\n" not in bounded("a\nb")
+    assert shown_number(float("inf")) == "inf" and shown_number(float("nan")) == "nan"
+    assert shown_number(1e200, ".4g") == "1e+200"
+
+    class Snap:
+        history = (np.array([]), np.array([]), np.array([]))
+        t, running, rate, robot, seed, extended, message = 0, False, 0.0, "arm3", 0, False, "m" * 10_000_000
+
+    assert len(status_line(Snap)) < 400
+
+
+def test_an_unbindable_host_is_one_line():
+    assert "not an address of this machine" in bind_problem("256.1.1.1", 0)
+    assert "cannot listen there" in bind_problem("8.8.8.8", 0)
+    assert bind_problem("127.0.0.1", 0) is None
