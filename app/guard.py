@@ -7,6 +7,9 @@ viser's own handlers of GUI and transform-control updates and lets through only 
 element could have sent itself: the value, of the element's type and length, finite, within
 the slider's range, one of the dropdown's options, text of bounded length. Anything else is
 refused in one line (`on_refused`, shown in the status line) and counted; nothing changes.
+Updates that come faster than `THROTTLE` apart from one client for one element are latest-wins:
+the last one is applied when its turn comes, those in between are dropped (a storm of commands
+never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
 
 `bounded(text)` cuts any text the page shows; `shown_number(x)` writes a number for the page,
 non-finite ones as text (a JSON `Infinity` once made every new page blank).
@@ -15,15 +18,19 @@ non-finite ones as text (a JSON `Infinity` once made every new page blank).
 
 from __future__ import annotations
 
+import asyncio
 import inspect
 import math
 import socket
+import threading
 from typing import Callable
 
 from viser import _messages
 
 TEXT_MAX = 300  # characters of any one message in the status line
 VALUE_TEXT_MAX = 200  # characters a client may put in a text input (a map name needs 128)
+FLOOD = 1000  # messages a second from one client before it is disconnected (a browser sends tens)
+THROTTLE = 0.02  # s: at most 50 applications a second of one client's updates of one element
 GUARDED = (_messages.GuiUpdateMessage, _messages.TransformControlsUpdateMessage)
 
 
@@ -92,6 +99,9 @@ class MessageGuard:
         self.on_refused = on_refused
         self.refused = 0
         self.accepted = 0
+        self.dropped = 0  # updates replaced by a later one of the same client and element
+        self.disconnected = 0  # clients cut off for flooding
+        self._last, self._waiting, self._window, self._cut = {}, {}, {}, set()
         # viser hands every incoming message to the server's handlers and to the client's own
         # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
         ws = server._websock_server
@@ -103,6 +113,10 @@ class MessageGuard:
 
     def _wrap(self, handle, tell: bool):
         async def guarded(client_id, message) -> None:
+            if tell and self._flooding(client_id):
+                return
+            if client_id in self._cut:
+                return
             if isinstance(message, GUARDED):
                 try:
                     problem = self.problem(message)
@@ -116,10 +130,54 @@ class MessageGuard:
                         self.on_refused(f"refused a client's input: {problem}")
                 if problem is not None:
                     return
-            result = handle(client_id, message)
-            if inspect.isawaitable(result):
-                await result
+                if tell and self._throttled(client_id, message, handle):
+                    return
+            await _call(handle, client_id, message)
         return guarded
+
+    def _flooding(self, client_id) -> bool:
+        """True once a client has sent more than `FLOOD` messages in a second (a browser sends tens):
+        it is disconnected, and what it had queued is never handled (no backlog after a storm)."""
+        if client_id in self._cut:
+            return True
+        now = asyncio.get_running_loop().time()
+        start, count = self._window.get(client_id, (now, 0))
+        if now - start >= 1.0:
+            start, count = now, 0
+        self._window[client_id] = (start, count + 1)
+        if count + 1 <= FLOOD:
+            return False
+        self._cut.add(client_id)
+        self.disconnected += 1
+        self.on_refused(f"refused a client's input: more than {FLOOD} messages a second; disconnected it")
+        connection = self.server._websock_server._live_connections.get(client_id)
+        if connection is not None:
+            asyncio.get_running_loop().create_task(connection.close(1008, "too many messages"))
+        return True
+
+    def _throttled(self, client_id, message, handle) -> bool:
+        """Latest wins per (client, element): an update that comes within `THROTTLE` s of the last
+        one applied waits, replacing any that waits already, and is applied when that time is up.
+        So a client sending thousands of values a second costs `1 / THROTTLE` applications."""
+        key = (client_id, getattr(message, "uuid", None) or getattr(message, "name", None))
+        loop = asyncio.get_running_loop()
+        now = loop.time()
+        last = self._last.get(key)
+        if last is None or now - last >= THROTTLE:
+            self._last[key] = now
+            return False
+        if key in self._waiting:
+            self.dropped += 1
+        else:
+            loop.call_later(THROTTLE - (now - last), lambda: loop.create_task(self._flush(key, handle)))
+        self._waiting[key] = (client_id, message)
+        return True
+
+    async def _flush(self, key, handle) -> None:
+        waiting = self._waiting.pop(key, None)
+        if waiting is not None:
+            self._last[key] = asyncio.get_running_loop().time()
+            await _call(handle, *waiting)
 
     def problem(self, message) -> str | None:
         """Why `message` is refused, or None."""
@@ -140,6 +198,45 @@ class MessageGuard:
                 if not isinstance(value, (list, tuple)) or len(value) != n or not all(_is_number(v) for v in value):
                     return f"the target's {field} takes {n} finite numbers, got {_shown(value)}"
         return None
+
+
+async def _call(handle, client_id, message) -> None:
+    result = handle(client_id, message)
+    if inspect.isawaitable(result):
+        await result
+
+
+class LatestWins:
+    """`callback(event)` that never piles up: while one call runs, the events that arrive wait as one,
+    the latest (a storm of clicks or slider moves from many clients costs one call after another,
+    not a backlog of thousands; viser runs plain callbacks on a thread pool, so they would queue)."""
+
+    def __init__(self, callback: Callable):
+        self.callback = callback
+        self.dropped = 0  # events replaced by a later one before they ran
+        self._lock = threading.Lock()
+        self._running = False
+        self._pending = None
+
+    def __call__(self, event):
+        with self._lock:
+            if self._running:
+                self.dropped += self._pending is not None
+                self._pending = (event,)
+                return None
+            self._running = True
+        try:
+            while True:
+                result = self.callback(event)
+                with self._lock:
+                    if self._pending is None:
+                        self._running = False
+                        return result
+                    (event,), self._pending = self._pending, None
+        except BaseException:
+            with self._lock:
+                self._running, self._pending = False, None
+            raise
 
 
 def bind_problem(host: str, port: int) -> str | None:

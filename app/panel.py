@@ -25,7 +25,7 @@ import viser
 from vmc import ConfigError
 from vmc.persistence import MapFileError, list_maps, safe_map_path
 
-from .guard import bounded
+from .guard import LatestWins, bounded
 from .picture import picture_size, render
 from .session import SCHEDULE_FIELDS, Reach, Session
 
@@ -131,7 +131,7 @@ class Panel:
                 self.refused += 1
                 return None
             return callback(event)
-        return guarded
+        return LatestWins(guarded)  # repeated commands never pile up: the latest waits, the rest are dropped
 
     def _set_shadows(self, on: bool) -> None:
         self.server.scene.configure_default_lights(True, cast_shadow=bool(on))

@@ -66,6 +66,11 @@ def test_map_names_are_saved_as_they_are_listed_and_loaded(app):
     assert panel.load_map("UPPER.NPZ") is not None and panel.error == ""
 
 
+CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.8, 0.6], "fov": 0.9,
+          "near": 0.01, "far": 100.0, "image_height": 850, "image_width": 1400, "look_at": [0.3, 0.0, 0.1],
+          "up_direction": [0.0, 0.0, 1.0]}  # what a browser sends first: viser counts a client from it
+
+
 class Client:
     """A websocket client speaking viser's wire format, reading (and dropping) what the server sends."""
 
@@ -74,6 +79,7 @@ class Client:
                           max_size=None, compression=None)
         self._reader = threading.Thread(target=self._drain, daemon=True)
         self._reader.start()
+        self.ws.send(msgspec.msgpack.encode(CAMERA))
 
     def _drain(self):
         try:
@@ -150,7 +156,10 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3
         print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
         assert counted == sent
-        # the page keeps working: a valid nudge moves camera 2 by what was accepted
+        # accepted values reached the panel's callbacks: σ initial is the session's 2.5, the seed 2
+        assert wait_until(lambda: app.session.snapshot().schedules.sigma.initial == 2.5, 10)
+        assert wait_until(lambda: app.session.snapshot().seed == 2, 10)
+        # and the page keeps working: a valid nudge moves camera 2 by what was accepted
         panel.nudge()
         assert app.session.snapshot().cameras_moved
     finally:
@@ -184,3 +193,24 @@ def test_an_unbindable_host_is_one_line():
     assert "not an address of this machine" in bind_problem("256.1.1.1", 0)
     assert "cannot listen there" in bind_problem("8.8.8.8", 0)
     assert bind_problem("127.0.0.1", 0) is None
+
+
+def test_repeated_commands_never_pile_up():
+    from app.guard import LatestWins
+
+    started, release, seen = threading.Event(), threading.Event(), []
+
+    def slow(event):
+        seen.append(event)
+        started.set()
+        release.wait(5)
+
+    gate = LatestWins(slow)
+    first = threading.Thread(target=gate, args=(0,))
+    first.start()
+    assert started.wait(5)
+    for event in range(1, 1001):  # a storm while the first call runs: each returns at once
+        assert gate(event) is None
+    release.set()
+    first.join(5)
+    assert seen == [0, 1000] and gate.dropped == 999  # the latest ran, the 999 between were dropped
