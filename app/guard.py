@@ -11,8 +11,7 @@ Updates that come faster than `THROTTLE` apart from one client for one element a
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
 
-`bounded(text)` cuts any text the page shows; `shown_number(x)` writes a number for the page,
-non-finite ones as text (a JSON `Infinity` once made every new page blank).
+`bounded(text)` cuts any text the page shows.
 `bind_problem(host, port)` says in one line why the server could not listen there.
 """
 
@@ -38,15 +37,6 @@ def bounded(text: str, limit: int = TEXT_MAX) -> str:
     """`text` on one line and at most `limit` characters (a hostile name may be megabytes long)."""
     text = " ".join(str(text).split())
     return text if len(text) <= limit else text[:limit - 1] + "…"
-
-
-def shown_number(x: float, fmt: str = ".4f") -> str:
-    """A number as text for the page: 'nan', 'inf' and '-inf' are written out, never sent as numbers."""
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return "?"
-    return format(x, fmt) if math.isfinite(x) else str(x)
 
 
 def _is_number(v) -> bool:

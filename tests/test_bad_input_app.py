@@ -17,7 +17,7 @@ from websockets.sync.client import connect
 from vmc import Config, Learner, Schedules
 from vmc.persistence import save_learner
 
-from app.guard import bind_problem, bounded, shown_number, value_problem
+from app.guard import bind_problem, bounded, value_problem
 from app.panel import slider_top, status_line
 from app.server import App
 from helpers import wait_until
@@ -177,10 +177,8 @@ def test_value_checks_follow_the_element():
     assert "in [0.0, 6.0]" in value_problem(Slider, 7.0)
 
 
-def test_text_the_page_shows_is_bounded_and_numbers_are_text():
+def test_text_the_page_shows_is_bounded():
     assert len(bounded("x" * 10_000_000)) == 300 and "\n" not in bounded("a\nb")
-    assert shown_number(float("inf")) == "inf" and shown_number(float("nan")) == "nan"
-    assert shown_number(1e200, ".4g") == "1e+200"
 
     class Snap:
         history = (np.array([]), np.array([]), np.array([]))

@@ -13,7 +13,6 @@ allows half of the available memory (`SHARE`), so what passes also leaves room f
 
 from __future__ import annotations
 
-import math
 import os
 
 FLOAT = 8  # bytes of a float64
@@ -160,16 +159,3 @@ def check_nesting(data, what: str, most: int = NESTING) -> None:
             stack.extend((v, depth + 1) for v in value.values())
         elif isinstance(value, list):
             stack.extend((v, depth + 1) for v in value)
-
-
-def is_denormal(x: float) -> bool:
-    """True for a nonzero float so small that dividing by it (or by its square) overflows."""
-    return x != 0 and abs(x) < 1e-150
-
-
-def finite_after(x: float, *factors: float) -> bool:
-    """True if x times every factor stays finite (e.g. an extension added to a length, squared)."""
-    value = float(x)
-    for f in factors:
-        value *= f
-    return math.isfinite(value)

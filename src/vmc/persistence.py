@@ -10,9 +10,13 @@ A map file is an uncompressed NumPy `.npz` archive (a zip file, every member CRC
 - `state/...`: every array of the learner's state (w, theta, A, metric, guard_count, ...).
 
 Saving writes to a temporary file in the same folder and renames it over the target
-(`os.replace`), so a crash mid-save leaves the old file intact. Loading checks everything before
-building the new learner and raises `MapFileError` (one line) for a missing, truncated, corrupted,
-foreign or newer-version file; it never touches an existing learner.
+(`os.replace`), so a crash mid-save leaves the old file intact; temporaries a killed save left
+are swept at the next save of that name. Loading reads the file with a strict parser of this
+format (`MapArchive`: the zip directory, each `.npy` header matched by a fixed pattern, never
+evaluated; declared sizes checked against the file and capped before anything is unpacked;
+the JSON header's size and nesting limited), checks everything before building the new learner
+and raises `MapFileError` (one line naming the file) for a missing, truncated, corrupted,
+hostile, foreign or newer-version file; it never touches an existing learner.
 
 The app calls `safe_map_path(folder, name)` on every name a browser sends: only plain file names
 are accepted, so nothing can be read or written outside the maps folder.
