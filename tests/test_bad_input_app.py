@@ -203,12 +203,19 @@ def test_repeated_commands_never_pile_up():
         started.set()
         release.wait(5)
 
+    class Event:  # what viser hands a callback for a client's message
+        def __init__(self, n):
+            self.n, self.client_id = n, 7
+
+        def __eq__(self, other):
+            return self.n == other
+
     gate = LatestWins(slow)
-    first = threading.Thread(target=gate, args=(0,))
+    first = threading.Thread(target=gate, args=(Event(0),))
     first.start()
     assert started.wait(5)
     for event in range(1, 1001):  # a storm while the first call runs: each returns at once
-        assert gate(event) is None
+        assert gate(Event(event)) is None
     release.set()
     first.join(5)
     assert seen == [0, 1000] and gate.dropped == 999  # the latest ran, the 999 between were dropped

@@ -400,7 +400,8 @@ def _check_sizes(args) -> None:
     if nodes is not None:
         what = f"--nodes {nodes}"
     else:
-        nodes, what = args.lattice[0] * args.lattice[1] * args.lattice[2], "--lattice " + "x".join(map(str, args.lattice))
+        nodes = args.lattice[0] * args.lattice[1] * args.lattice[2]
+        what = "--lattice " + "x".join(map(str, args.lattice))
     limits.check_lattice(nodes, what)
     seeds = getattr(args, "seeds", 1)
     limits.check_networks(seeds, nodes, 3, f"--seeds {seeds}")
