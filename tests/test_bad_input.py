@@ -86,7 +86,7 @@ BAD_FLAGS = [
      "sigma_out initial must be 0 or between 1e-150 and 1e+150 (the rule divides by it), got 1e-200"),
     (["--eps-initial", "1e-320"], "eps initial must be 0 or between 1e-150 and 1e+150 (the rule divides by it), got 1e-320"),
     (["--extension", "1e308"], "extension must lie in [-1000, 1000], got 1e+308"),
-    (["--a-range", "1e308"], "init a_range must lie in [0, 1e+06], got 1e+308"),
+    (["--a-range", "1e308"], "init a_range must lie in [0, 1e+100], got 1e+308"),
     (["--theta-low=1,1,1", "--theta-high=1,1,1"], "init theta_high[0] must exceed theta_low[0] = 1.0, got 1.0"),
     (["--theta-low=-1e308,0,0"], "init theta_low must lie in [-1000, 1000], got -1e+308"),
 ]

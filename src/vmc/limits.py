@@ -24,7 +24,7 @@ MAP_HEADER_CHARS = 4 << 20  # the JSON header of a map (a real one is ~10 kB per
 # Floats the rule divides by, or multiplies into positions, kept where float64 stays exact enough:
 # a schedule value's square and inverse stay normal numbers (1e-320 or 1e-200 would not).
 SCHEDULE_LOW, SCHEDULE_HIGH = 1e-150, 1e150
-A_RANGE_MAX = 1e6  # |A_r| entries at start (the book's are 10)
+A_RANGE_MAX = 1e100  # |A_r| entries at start (the book's are 10; 1e12 is how tests force divergence)
 THETA_MAX = 1e3  # initial joint angles (radians, or length units for a sliding joint)
 EXTENSION_MAX = 1e3  # the last segment's lengthening (length units; the book's arm is 0.64 long)
 
