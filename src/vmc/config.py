@@ -8,16 +8,33 @@ exists. The defaults are the book's set-up (docs/model.md §1-4) with the init t
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Sequence
 
 import numpy as np
 
+from . import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .checks import ConfigError, number
 from .schedules import SCHEDULE_NAMES, Schedule, Schedules
 from .neural_gas import GasConfig
 from .relearn import RelearnConfig
 from .sensors import SensorModel
+
+
+def _check_sizes(shape: tuple[int, int, int], seeds: int) -> None:
+    """The lattice and the networks must fit this machine's memory (vmc.limits)."""
+    nodes = math.prod(shape)
+    try:
+        limits.check_lattice(nodes, f"lattice_shape {shape}")
+        limits.check_networks(seeds, nodes, 3, f"{seeds} seeds")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _within(name: str, value: float, low: float, high: float) -> None:
+    if not low <= value <= high:
+        raise ConfigError(f"{name} must lie in [{low:g}, {high:g}], got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,10 +130,18 @@ class InitConfig:
             raise ConfigError(f"unknown init kind {self.kind!r}; choose one of {list(INIT_KINDS)}")
         if self.a_range is not None:
             object.__setattr__(self, "a_range", number("init a_range", self.a_range, minimum=0))
+            _within("init a_range", self.a_range, 0, limits.A_RANGE_MAX)
         for field in ("theta_low", "theta_high"):
             value = getattr(self, field)
             if value is not None:
                 object.__setattr__(self, field, tuple(number(f"init {field}", v) for v in value))
+                for v in value:
+                    _within(f"init {field}", v, -limits.THETA_MAX, limits.THETA_MAX)
+        low, high = self.theta_low, self.theta_high
+        if low is not None and high is not None and len(low) == len(high):
+            for j, (lo, hi) in enumerate(zip(low, high)):
+                if not hi > lo:  # an empty box of initial angles: no pose could ever be drawn
+                    raise ConfigError(f"init theta_high[{j}] must exceed theta_low[{j}] = {lo!r}, got {hi!r}")
 
     @property
     def a_scale(self) -> float:
@@ -181,6 +206,7 @@ class Config:
             raise ConfigError("seeds must hold at least one seed")
         seeds = tuple(number("seed", s, minimum=0, integer=True) for s in seeds)
         object.__setattr__(self, "seeds", seeds)
+        _check_sizes(shape, len(seeds))
         object.__setattr__(self, "min_delta_v", number("min_delta_v", self.min_delta_v, minimum=0))
         if self.metric not in METRICS:
             raise ConfigError(f"unknown metric {self.metric!r}; choose one of {list(METRICS)}")
@@ -188,6 +214,7 @@ class Config:
             object.__setattr__(self, "max_theta_step",
                                number("max_theta_step", self.max_theta_step, positive=True))
         object.__setattr__(self, "extension", number("extension", self.extension))
+        _within("extension", self.extension, -limits.EXTENSION_MAX, limits.EXTENSION_MAX)
         if self.null_space not in NULL_SPACE_MODES:
             raise ConfigError(f"unknown null_space {self.null_space!r}; choose one of {list(NULL_SPACE_MODES)}")
         for field in ("null_space_gain", "midrange_gain"):

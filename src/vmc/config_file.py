@@ -30,8 +30,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import stat
 from pathlib import Path
 
+from . import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .config import INIT_KINDS, LATTICE_MIN, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
 from .neural_gas import GasConfig
@@ -155,8 +157,12 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
     """
     path = Path(path)
     try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
+        data = tomllib.loads(_config_text(path))
+        limits.check_nesting(data, f"{path.name}: not valid TOML here")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+    except RecursionError:
+        raise ConfigError(f"{path.name}: not valid TOML here (nested deeper than {limits.NESTING})") from None
     except FileNotFoundError:
         raise ConfigError(f"config file not found: {path}") from None
     except IsADirectoryError:
@@ -173,6 +179,21 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
             isinstance(data.get("learning"), dict) and "seeds" in data["learning"]):
         seeds = default_seeds
     return config_from_dict(data, source=path.name, base_dir=path.parent, seeds=seeds, check_scene=check)
+
+
+def _config_text(path: Path) -> str:
+    """The file's text: a regular file of at most `limits.CONFIG_FILE_BYTES` (never a device or FIFO)."""
+    info = path.stat()
+    if stat.S_ISDIR(info.st_mode):
+        raise IsADirectoryError(path)
+    if not stat.S_ISREG(info.st_mode):
+        raise ConfigError(f"config file {path} is not a regular file (a device, FIFO or socket)")
+    with open(path, "rb") as f:
+        data = f.read(limits.CONFIG_FILE_BYTES + 1)
+    if len(data) > limits.CONFIG_FILE_BYTES:
+        raise ConfigError(f"config file {path} is larger than {limits.size_text(limits.CONFIG_FILE_BYTES)} "
+                          f"(a configuration is kilobytes)")
+    return data.decode("utf-8")
 
 
 def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.PathLike | None = None,
@@ -284,6 +305,10 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
     f = _Fields(source)
     if arm is None:
         arm = _load_arm(f, config.arm, config.ee_link, names.get("arm"))
+    try:
+        limits.check_networks(len(config.seeds), config.n_nodes, arm.n_joints, f"{len(config.seeds)} seeds")
+    except limits.LimitError as exc:
+        f.fail(f"arm {arm.name} ({arm.n_joints} joints):", str(exc))
     for key in ("theta_low", "theta_high"):
         value = getattr(config.init, key)
         if value is not None and len(value) != arm.n_joints:

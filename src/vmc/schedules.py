@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from . import limits
 from .checks import ConfigError, number
 
 # ε, ε' (step sizes of the input and output maps), σ, σ' (their neighbourhood widths).
@@ -32,6 +33,11 @@ class Schedule:
         object.__setattr__(self, "initial", number(f"{self.name} initial", self.initial, minimum=0))
         object.__setattr__(self, "final", number(f"{self.name} final", self.final, minimum=0))
         object.__setattr__(self, "t_max", number(f"{self.name} t_max", self.t_max, positive=True))
+        for end in ("initial", "final"):  # x_f / x_i and 1 / σ² must stay finite and nonzero
+            value = getattr(self, end)
+            if value and not limits.SCHEDULE_LOW <= value <= limits.SCHEDULE_HIGH:
+                raise ConfigError(f"{self.name} {end} must be 0 or between {limits.SCHEDULE_LOW:g} and "
+                                  f"{limits.SCHEDULE_HIGH:g} (the rule divides by it), got {value!r}")
         if (self.initial == 0) != (self.final == 0):
             raise ConfigError(
                 f"{self.name}: initial and final must both be > 0, or both 0 (got {self.initial}, {self.final})"
