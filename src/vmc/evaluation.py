@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import Learner, position
+from .learner import Learner, _kernel, position
 
 
 def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int = 2,
@@ -24,13 +24,17 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     if targets.ndim == 2:
         targets = np.broadcast_to(targets, (learner.K,) + targets.shape)
     world = learner.world
-    ends = []  # where the end effector really was after each move, (K, M, 3) each
+    if corrections >= 0 and learner._world_kernel_reason() is None:  # compiled (vmc.kernel), all networks in one call
+        _, ends = _kernel().position(learner, world.look(targets), corrections)
+    else:
+        ends = []  # where the end effector really was after each move, (K, M, 3) each
 
-    def move(theta):
-        p = world.arm.forward(theta)
-        ends.append(p)
-        return world.look(p)  # what World.move returns, without computing the arm twice
+        def move(theta):
+            p = world.arm.forward(theta)
+            ends.append(p)
+            return world.look(p)  # what World.move returns, without computing the arm twice
 
-    position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
-    dist = np.linalg.norm(np.stack(ends) - targets[None], axis=-1)
+        position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
+        ends = np.stack(ends)
+    dist = np.linalg.norm(ends - targets[None], axis=-1)
     return dist.mean(axis=-1).T

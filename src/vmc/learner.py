@@ -13,6 +13,7 @@ camera poses enter learning.
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 
@@ -28,6 +29,21 @@ from .world import World
 # A entries are ~10², joint angles a few radians).
 _A_LIMIT = 1e9
 _THETA_LIMIT = 1e6
+
+
+_KERNEL = None  # vmc.kernel once imported (it imports numba: only when a learner first steps), False if missing
+
+
+def _kernel():
+    """The compiled kernel module vmc.kernel, or None where numba is not installed."""
+    global _KERNEL
+    if _KERNEL is None:
+        try:
+            from . import kernel as module
+        except ImportError:
+            module = False
+        _KERNEL = module
+    return _KERNEL or None
 
 
 class DivergenceError(RuntimeError):
@@ -82,7 +98,7 @@ def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> n
     # |w - u|² = |w|² - 2 u·w + |u|² (weighted); the last term does not change the argmin.
     # In blocks of targets, so that a large evaluation (K × M × N scores) stays small in memory.
     norms = (wm * w).sum(-1)[:, None, :]
-    wmT = np.swapaxes(wm, 1, 2)
+    wmT = np.ascontiguousarray(np.swapaxes(wm, 1, 2))  # contiguous: one BLAS product per network
     M = u.shape[1]
     block = max(1, _SCORE_BLOCK // max(1, w.shape[0] * w.shape[1]))
     if M <= block:
@@ -232,10 +248,50 @@ class Learner:
 
     # --- the learning rule (SPEC.md §3) -----------------------------------------------------
 
-    def step(self, n: int = 1) -> None:
-        """Take `n` learning steps (trial movements) in every network."""
+    def step(self, n: int = 1, kernel: bool | None = None) -> None:
+        """Take `n` learning steps (trial movements) in every network.
+
+        kernel: None takes them in compiled code (vmc.kernel, the same rule) when it covers this
+        learner (`kernel_reason` is None), False always with the NumPy rule below (the reference),
+        True insists on the compiled kernel (RuntimeError naming what it does not cover).
+        """
+        if n > 0 and self._kernel_covers(kernel):
+            self.last = _kernel().learn_steps(self, n)
+            self.t += n
+            return
         for _ in range(n):
             self._step()
+
+    @property
+    def kernel_reason(self) -> str | None:
+        """Why `step` uses the NumPy rule rather than the compiled kernel; None if it uses the kernel."""
+        if self.gas is not None:
+            return "the neural-gas input map is not compiled"
+        if self.relearn is not None:
+            return "fast re-learning is not compiled"
+        if not all(type(g) is np.random.Generator for g in self.train_rngs):
+            return "the training targets come from custom generators"
+        if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)):
+            return "the state arrays are not contiguous"
+        return self._world_kernel_reason()
+
+    def _world_kernel_reason(self) -> str | None:
+        """Why positioning (evaluation) cannot run compiled; None if it can."""
+        if os.environ.get("VMC_KERNEL", "1") == "0":
+            return "VMC_KERNEL=0 is set"
+        if type(self.world) is not World or self.world.sensors is not None:
+            return "only the ideal cameras of vmc.world.World are compiled"
+        if _kernel() is None:
+            return "numba is not installed (pip install 'vmc[fast]')"
+        return None
+
+    def _kernel_covers(self, kernel: bool | None) -> bool:
+        if kernel is False:
+            return False
+        reason = self.kernel_reason
+        if reason is not None and kernel:
+            raise RuntimeError(f"the compiled kernel does not cover this learner: {reason}")
+        return reason is None
 
     def learn_at(self, target_xyz) -> None:
         """One learning step with the target placed at `target_xyz` (3,) or (K, 3) instead of drawn.
@@ -246,7 +302,11 @@ class Learner:
         x = np.broadcast_to(np.asarray(target_xyz, dtype=float), (self.K, 3))
         if not np.all(np.isfinite(x)):
             raise ValueError(f"target must be finite, got {np.asarray(target_xyz).tolist()}")
-        self._step(x.copy())
+        if self._kernel_covers(None):
+            self.last = _kernel().learn_steps(self, 1, x.copy())
+            self.t += 1
+        else:
+            self._step(x.copy())
 
     def _step(self, x: np.ndarray | None = None) -> None:
         k, m, world = self._k, self.metric, self.world  # m: the camera-space metric M (K, 4)
@@ -394,6 +454,8 @@ class Learner:
         u = np.asarray(u, dtype=float)
         if u.ndim == 2:
             u = np.broadcast_to(u, (self.K,) + u.shape)
+        if u.size >= 256 and corrections >= 0 and self._world_kernel_reason() is None:  # many: compiled
+            return _kernel().position(self, u, corrections)[0]
         return position(self.w, self.theta, self.A, u, self.world.move, corrections, self.metric)
 
     def reach(self, target_xyz, corrections: int = 1, network: int = 0) -> dict:

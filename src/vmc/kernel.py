@@ -1,0 +1,604 @@
+"""The learning rule and the evaluation compiled with numba: the same arithmetic as the NumPy code.
+
+`Learner._step` (vmc.learner) is the readable reference of the 8-step rule; this module is its
+compiled twin for the common case, used by `Learner.step` when numba is installed (the `fast`
+extra) and the configuration is one it covers (`vmc.learner.Learner.kernel_reason` says why not
+otherwise): the lattice input map, ideal pinhole cameras, no fast re-learning, any serial arm, the
+learned null space of a redundant arm included. It takes many steps per call, one network after
+the other (the networks are independent, so this is exactly lockstep), and agrees with the NumPy
+step to rounding (tests/test_kernel.py).
+
+What is learner and what is world stays apart as in vmc.learner: `_learn_one` sees the world only
+through `_move` (joint angles in, camera image out) and `_see` (a target's image); those two are
+ground truth (forward kinematics from the arm's chain arrays, the cameras' projection), compiled
+so that a step never leaves compiled code. `world_arrays` hands them the arrays of the world's
+current arm and cameras.
+
+Importing this module imports numba (about a second); vmc.learner imports it on the first step
+only. Compiled code is cached on disk (cache=True): the first run on a machine compiles it once.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numba
+import numpy as np
+
+from .lattice import squared_lattice_distances
+
+_A_LIMIT = 1e9
+_THETA_LIMIT = 1e6
+
+# error_model="numpy": IEEE division (inf, NaN) as in NumPy, no Python exception checks (smaller, faster code).
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+# --- the world (ground truth): forward kinematics and the cameras ---------------------------------
+
+
+def world_arrays(world) -> tuple:
+    """(origins (L, 4, 4), axes (L, 3), sliding (L,) 0/1, tip point (3,), cameras (4, 8)) of the
+    world's current arm and cameras, for `_move` and `_see`."""
+    arm, cams = world.arm, world.cameras
+    key = getattr(world, "_kernel_key", None)
+    if key is None or key[0] is not arm or key[1] is not cams:  # by identity: cheap
+        arrays = (np.ascontiguousarray(arm.origins, dtype=float), np.ascontiguousarray(arm.axes, dtype=float),
+                  np.asarray(arm.prismatic, dtype=float), np.ascontiguousarray(arm.tip[:3, 3], dtype=float),
+                  np.ascontiguousarray(cams.homogeneous, dtype=float))
+        world._kernel_key, world._kernel_arrays = (arm, cams), arrays
+    return world._kernel_arrays
+
+
+@_jit
+def _end_effector(theta, origins, axes, sliding, tip, p):
+    """p (3,) <- end-effector position for joint angles theta (L,): the chain applied to the tip."""
+    p[0], p[1], p[2] = tip[0], tip[1], tip[2]
+    for j in range(theta.shape[0] - 1, -1, -1):
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        q0, q1, q2 = p[0], p[1], p[2]
+        if sliding[j] != 0.0:
+            q0, q1, q2 = q0 + theta[j] * a0, q1 + theta[j] * a1, q2 + theta[j] * a2
+        else:  # Rodrigues: R q = (a·q) a + cos θ (q - (a·q) a) + sin θ (a × q)
+            c, s = np.cos(theta[j]), np.sin(theta[j])
+            aq = a0 * q0 + a1 * q1 + a2 * q2
+            r0 = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
+            r1 = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
+            r2 = aq * a2 + c * (q2 - aq * a2) + s * (a0 * q1 - a1 * q0)
+            q0, q1, q2 = r0, r1, r2
+        o = origins[j]
+        p[0] = o[0, 0] * q0 + o[0, 1] * q1 + o[0, 2] * q2 + o[0, 3]
+        p[1] = o[1, 0] * q0 + o[1, 1] * q1 + o[1, 2] * q2 + o[1, 3]
+        p[2] = o[2, 0] * q0 + o[2, 1] * q1 + o[2, 2] * q2 + o[2, 3]
+
+
+@_jit
+def _see(p, cams, u):
+    """u (4,) <- both cameras' images of the point p (3,); NaN where a camera cannot see it."""
+    for j in range(4):
+        num = p[0] * cams[0, j] + p[1] * cams[1, j] + p[2] * cams[2, j] + cams[3, j]
+        depth = p[0] * cams[0, j + 4] + p[1] * cams[1, j + 4] + p[2] * cams[2, j + 4] + cams[3, j + 4]
+        u[j] = num / depth if depth > 0 else np.nan
+
+
+@_jit
+def _move(theta, origins, axes, sliding, tip, cams, p, v):
+    """Command joint angles theta (L,); v (4,) <- where the cameras see the end effector."""
+    _end_effector(theta, origins, axes, sliding, tip, p)
+    _see(p, cams, v)
+
+
+# --- the learner: one step of one network ------------------------------------------------------
+
+
+@_jit
+def _winner(w, metric, u):
+    """argmin_r Σ_j M_j (u_j - w_rj)², the first minimum; as NumPy's argmin, the first NaN if any."""
+    best, s = np.inf, 0
+    for r in range(w.shape[0]):
+        d = 0.0
+        for j in range(4):
+            e = u[j] - w[r, j]
+            d += e * e * metric[j]
+        if d != d:
+            return r
+        if d < best or r == 0:
+            best, s = d, r
+    return s
+
+
+@_jit
+def _secant(Bs, d_theta, dv, out):
+    """out <- B* = B_s + (Δv - B_s Δθ) Δθᵀ / |Δθ|² (vmc.redundant.secant_update); B_s where unusable."""
+    m, L = Bs.shape
+    d2 = 0.0
+    for l in range(L):
+        d2 += d_theta[l] * d_theta[l]
+    ok = np.isfinite(d2) and d2 > 0
+    for i in range(m):
+        ok = ok and np.isfinite(dv[i])
+    if not ok:
+        out[:, :] = Bs
+        return
+    scale = 1.0 / d2
+    for i in range(m):
+        r = dv[i]
+        for l in range(L):
+            r -= Bs[i, l] * d_theta[l]
+        r *= scale
+        for l in range(L):
+            out[i, l] = Bs[i, l] + r * d_theta[l]
+
+
+@_jit
+def _null_projector(B, row_weights, task_dim, P):
+    """P (L, L) <- projector onto the L - task_dim joint directions B (m, L) moves least, its rows
+    weighted by row_weights (m,) (vmc.redundant.null_space_projector).
+
+    Those directions are B's right-singular vectors past the first task_dim: the eigenvectors of
+    the L - task_dim smallest eigenvalues of (WB)ᵀ(WB), found here by cyclic Jacobi rotations
+    (a few sweeps for L = 5; LAPACK's SVD costs more in call overhead than the whole step).
+    Equal eigenvalues (a B of lower rank) keep the lower joint indices in front, as LAPACK does
+    for B = 0.
+    """
+    m, L = B.shape
+    G = np.zeros((L, L))
+    V = np.zeros((L, L))
+    for a in range(L):
+        V[a, a] = 1.0
+        for b in range(L):
+            acc = 0.0
+            for i in range(m):
+                wi = row_weights[i] * row_weights[i]
+                acc += wi * B[i, a] * B[i, b]
+            G[a, b] = acc
+    for _ in range(30):  # quadratic convergence: a handful of sweeps
+        off, total = 0.0, 0.0
+        for a in range(L):
+            for b in range(L):
+                total += G[a, b] * G[a, b]
+                if a != b:
+                    off += G[a, b] * G[a, b]
+        if off <= 1e-31 * total:  # off-diagonal part below rounding of the largest entries
+            break
+        for p in range(L - 1):
+            for q in range(p + 1, L):
+                if G[p, q] == 0.0:
+                    continue
+                zeta = (G[q, q] - G[p, p]) / (2.0 * G[p, q])
+                t = 1.0 / (abs(zeta) + np.sqrt(zeta * zeta + 1.0))
+                if zeta < 0:
+                    t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for r in range(L):  # G <- G J (columns p, q), V <- V J
+                    gp, gq = G[r, p], G[r, q]
+                    G[r, p], G[r, q] = c * gp - s * gq, s * gp + c * gq
+                    vp, vq = V[r, p], V[r, q]
+                    V[r, p], V[r, q] = c * vp - s * vq, s * vp + c * vq
+                for r in range(L):  # G <- Jᵀ G (rows p, q)
+                    gp, gq = G[p, r], G[q, r]
+                    G[p, r], G[q, r] = c * gp - s * gq, s * gp + c * gq
+                G[p, q] = G[q, p] = 0.0
+    # The task_dim largest eigenvalues (ties: lower index first) span B's row space; the rest its null space.
+    top = np.zeros(L, dtype=np.bool_)
+    for _ in range(task_dim):
+        best = -1
+        for a in range(L):
+            if not top[a] and (best < 0 or G[a, a] > G[best, best]):
+                best = a
+        top[best] = True
+    for a in range(L):
+        for b in range(L):
+            acc = 0.0
+            for j in range(L):
+                if not top[j]:
+                    acc += V[a, j] * V[b, j]
+            P[a, b] = acc
+
+
+@_jit
+def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, diverged_at,
+               origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s):
+    """Steps 1-7 for network k: returns (s, seen & active, a_ok & active, active).
+
+    Fills u (4,), th_i, th_f (L,), v_i, v_f (4,), θ* (L,), A* (L, 4); p (3,) is scratch. The
+    movement goes to last_s[k] (the winner) and last[k] = (u, v_i, v_f, θ_i, θ_f).
+    """
+    L = theta.shape[2]
+    m = metric[k]
+    # 2. The cameras see the target. 3. The winner.
+    _see(x, cams, u)
+    s = _winner(w[k], m, u)
+    w_s, theta_s, A_s = w[k, s], theta[k, s], A[k, s]
+    # 4. Gross move θ_i = θ_s + A_s (u - w_s).
+    for l in range(L):
+        acc = 0.0
+        for j in range(4):
+            acc += A_s[l, j] * (u[j] - w_s[j])
+        th_i[l] = theta_s[l] + acc
+    _move(th_i, origins, axes, sliding, tip, cams, p, v_i)
+    # 5. Corrective move θ_f = θ_i + A_s (u - v_i); d_theta kept in t_star for now.
+    norm2 = 0.0
+    for l in range(L):
+        acc = 0.0
+        for j in range(4):
+            acc += A_s[l, j] * (u[j] - v_i[j])
+        t_star[l] = acc
+        th_f[l] = th_i[l] + acc
+        norm2 += acc * acc
+    _move(th_f, origins, axes, sliding, tip, cams, p, v_f)
+    # 7. θ* = θ_s + (A_s (u - v_i) within the trust region),  A* = A_s + A_s (u - v_f) (M Δv)ᵀ / Δvᵀ M Δv.
+    scale = 1.0
+    if limit >= 0 and not norm2 <= limit * limit:
+        root = np.sqrt(norm2)
+        scale = min(1.0, limit / max(root, 1e-300)) if norm2 == norm2 else np.nan
+    dv2 = 0.0
+    for j in range(4):
+        dv = v_f[j] - v_i[j]
+        dv2 += m[j] * dv * dv
+    a_ok = dv2 >= min_dv2 and dv2 > 0  # False where unseen (NaN)
+    seen = np.isfinite(dv2)
+    bad = False
+    for l in range(L):
+        t_star[l] = theta_s[l] + t_star[l] * scale
+        if seen and not abs(t_star[l]) < _THETA_LIMIT:
+            bad = True
+        if not np.isfinite(theta_s[l]):
+            bad = True
+        res = 0.0
+        for j in range(4):
+            res += A_s[l, j] * (u[j] - v_f[j])
+        for j in range(4):
+            if a_ok:
+                A_star[l, j] = A_s[l, j] + res / dv2 * ((v_f[j] - v_i[j]) * m[j])
+                if not abs(A_star[l, j]) < _A_LIMIT:
+                    bad = True
+            else:
+                A_star[l, j] = A_s[l, j]
+            if not np.isfinite(A_s[l, j]):
+                bad = True
+    # A diverged network stops learning: its state stays as it was before this step.
+    if bad and diverged_at[k] < 0:
+        diverged_at[k] = t
+    active = diverged_at[k] < 0
+    if seen and not a_ok and active:
+        guard[k] += 1
+    if not seen and active:
+        unseen[k] += 1
+    if not (seen and active):
+        t_star[:] = theta_s
+    if not (a_ok and active):
+        A_star[:, :] = A_s
+    last_s[k] = s
+    for j in range(4):
+        last[k, j], last[k, 4 + j], last[k, 8 + j] = u[j], v_i[j], v_f[j]
+    for l in range(L):
+        last[k, 12 + l], last[k, 12 + L + l] = th_i[l], th_f[l]
+    return s, seen and active, a_ok and active, active
+
+
+@_jit
+def _neighbourhood_table(schedules, t0, n, size):
+    """(n, 2, D): ε h and ε' h' of step t0 + i at squared lattice distance d = 0 .. D - 1, as
+    `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0.
+    The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of vmc.config.Schedule."""
+    table = np.empty((n, 2, size))
+    value = np.empty(4)
+    for i in range(n):
+        t = float(t0 + i)
+        for q in range(4):
+            initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
+            value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
+        for row in range(2):
+            eps, sigma = value[row], value[row + 2]
+            if sigma > 0:
+                # exp(d · rate) exactly every 8th d, times exp(rate) in between (8 roundings at most).
+                rate = -0.5 / (sigma * sigma)
+                q = np.exp(rate)
+                h = 1.0
+                for d in range(size):
+                    h = np.exp(d * rate) if d % 8 == 0 else h * q
+                    table[i, row, d] = h * eps
+            else:
+                for d in range(size):
+                    table[i, row, d] = eps if d == 0 else 0.0
+    return table
+
+
+@_jit
+def _update(k, s, w, theta, A, table_i, d2i, u, t_star, A_star, learn_w, learn_theta, learn_A):
+    """Steps 6 and 8: w_r += ε h_rs (u - w_r), θ_r += ε' h'_rs (θ* - θ_r), A_r += ε' h'_rs (A* - A_r).
+
+    A node whose weight is 0 (h underflows far from the winner late in learning, or the guard
+    masked the update) would not change (x + 0·(y - x) = x for finite state): it is skipped.
+    """
+    N, L = theta.shape[1], theta.shape[2]
+    for r in range(N):
+        idx = d2i[s, r]
+        h = table_i[0, idx] if learn_w else 0.0
+        h_out = table_i[1, idx]
+        h_theta = h_out if learn_theta else 0.0
+        h_A = h_out if learn_A else 0.0
+        if h != 0.0:
+            for j in range(4):
+                w[k, r, j] += h * (u[j] - w[k, r, j])
+        if h_theta != 0.0:
+            for l in range(L):
+                theta[k, r, l] += h_theta * (t_star[l] - theta[k, r, l])
+        if h_A != 0.0:
+            for l in range(L):
+                for j in range(4):
+                    A[k, r, l, j] += h_A * (A_star[l, j] - A[k, r, l, j])
+
+
+@_jit
+def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen, diverged_at,
+          origins, axes, sliding, tip, cams, last, last_s):
+    """n learning steps of K networks with targets (n, K, 3), changing the state arrays in place.
+
+    schedules (4, 3): (initial, final, t_max) of ε, ε', σ, σ'; d2i (N, N) the squared lattice
+    distances as integers, all below d2_size. last (K, 12 + 2L) and last_s (K,) get the last step's movement
+    (`_estimates`).
+    """
+    n, K = targets.shape[0], targets.shape[1]
+    L = theta.shape[2]
+    table = _neighbourhood_table(schedules, t0, n, d2_size)
+    for k in range(K):
+        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                              np.empty(L), np.empty(3))
+        A_star = np.empty((L, 4))
+        for i in range(n):
+            s, learn_theta, learn_A, active = _estimates(
+                k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
+                diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
+            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+
+
+@_jit
+def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen,
+                    diverged_at, origins, axes, sliding, tip, cams, last, last_s,
+                    B, row_weights, theta0, task_dim, null_gain, midrange_gain, explore, normals, last_P):
+    """`learn` for a redundant arm with the learned null space (vmc.redundant.NullSpaceResolver):
+    B (K, N, 4, L) the learned forward Jacobians; normals (n, K, L) the exploration's draws;
+    last_P (K, L, L) gets the last step's null-space projectors."""
+    n, K = targets.shape[0], targets.shape[1]
+    N, L = theta.shape[1], theta.shape[2]
+    table = _neighbourhood_table(schedules, t0, n, d2_size)
+    for k in range(K):
+        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                              np.empty(L), np.empty(3))
+        A_star = np.empty((L, 4))
+        B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
+        d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
+        for i in range(n):
+            s, learn_theta, learn_A, active = _estimates(
+                k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
+                diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
+            # Null-space corrections of θ* and A* (vmc.redundant.NullSpaceResolver.adjust).
+            for l in range(L):
+                d_theta[l] = th_f[l] - th_i[l]
+            for j in range(4):
+                dv[j] = v_f[j] - v_i[j]
+            _secant(B[k, s], d_theta, dv, B_star)
+            _null_projector(B_star, row_weights[k], task_dim, P)
+            if explore != 0.0:
+                norm = 0.0
+                for l in range(L):
+                    acc = 0.0
+                    for q in range(L):
+                        acc += P[l, q] * normals[i, k, q]
+                    g[l] = acc
+                    norm += acc * acc
+                factor = explore / max(np.sqrt(norm), 1e-300)
+                for l in range(L):
+                    g[l] *= factor
+                    th_e[l] = (th_f[l] if np.isfinite(th_f[l]) else 0.0) + g[l]
+                _move(th_e, origins, axes, sliding, tip, cams, p, v_e)
+                for j in range(4):
+                    dv[j] = v_e[j] - v_f[j]
+                B_tmp[:, :] = B_star
+                _secant(B_tmp, g, dv, B_star)
+            if null_gain != 0.0:  # A* -= μ P A*
+                PA[:, :] = 0.0
+                for l in range(L):
+                    for q in range(L):
+                        for j in range(4):
+                            PA[l, j] += P[l, q] * A_star[q, j]
+                for l in range(L):
+                    for j in range(4):
+                        A_star[l, j] -= null_gain * PA[l, j]
+            if midrange_gain != 0.0:  # θ* -= β P (θ* - θ⁰)
+                for l in range(L):
+                    acc = 0.0
+                    for q in range(L):
+                        acc += P[l, q] * (t_star[q] - theta0[q])
+                    g[l] = acc
+                for l in range(L):
+                    t_star[l] -= midrange_gain * g[l]
+            last_P[k] = P
+            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            # Step 8 for B, with the A update's weights (a zero weight changes nothing: skipped).
+            if learn_A:
+                for r in range(N):
+                    h_A = table[i, 1, d2i[s, r]]
+                    if h_A != 0.0:
+                        for a in range(4):
+                            for l in range(L):
+                                B[k, r, a, l] += h_A * (B_star[a, l] - B[k, r, a, l])
+
+
+# --- using the learned maps (evaluation) ----------------------------------------------------------
+
+
+@_jit
+def _scored_winner(wm, norms, u):
+    """argmin_r |w_r|²_M - 2 u·(M w_r) for one target u (4,), as NumPy's argmin (first NaN if any)."""
+    a0, a1, a2, a3 = 2.0 * u[0], 2.0 * u[1], 2.0 * u[2], 2.0 * u[3]
+    s, best = 0, np.inf
+    for r in range(norms.shape[0]):
+        x = norms[r] - (a0 * wm[0, r] + a1 * wm[1, r] + a2 * wm[2, r] + a3 * wm[3, r])
+        if x != x:
+            return r
+        if x < best or r == 0:
+            s, best = r, x
+    return s
+
+
+@_jit
+def _winners(wm, norms, finite_w, u, out):
+    """out (M,) <- the winners of targets u (M, 4): four targets per pass over the nodes.
+
+    wm (4, N) the metric-weighted nodes, norms (N,) their weighted squared lengths; finite_w
+    whether all are finite (else, and for targets with NaN, the careful one-target loop)."""
+    M, N = u.shape[0], norms.shape[0]
+    for i in range(0, M, 4):
+        ok = finite_w and i + 4 <= M
+        if ok:
+            for b in range(4):
+                for j in range(4):
+                    ok = ok and np.isfinite(u[i + b, j])
+        if not ok:
+            for b in range(i, min(i + 4, M)):
+                out[b] = _scored_winner(wm, norms, u[b])
+            continue
+        a00, a01, a02, a03 = 2.0 * u[i, 0], 2.0 * u[i, 1], 2.0 * u[i, 2], 2.0 * u[i, 3]
+        a10, a11, a12, a13 = 2.0 * u[i + 1, 0], 2.0 * u[i + 1, 1], 2.0 * u[i + 1, 2], 2.0 * u[i + 1, 3]
+        a20, a21, a22, a23 = 2.0 * u[i + 2, 0], 2.0 * u[i + 2, 1], 2.0 * u[i + 2, 2], 2.0 * u[i + 2, 3]
+        a30, a31, a32, a33 = 2.0 * u[i + 3, 0], 2.0 * u[i + 3, 1], 2.0 * u[i + 3, 2], 2.0 * u[i + 3, 3]
+        b0 = b1 = b2 = b3 = np.inf
+        s0 = s1 = s2 = s3 = 0
+        for r in range(N):
+            w0, w1, w2, w3, nr = wm[0, r], wm[1, r], wm[2, r], wm[3, r], norms[r]
+            x0 = nr - (a00 * w0 + a01 * w1 + a02 * w2 + a03 * w3)
+            x1 = nr - (a10 * w0 + a11 * w1 + a12 * w2 + a13 * w3)
+            x2 = nr - (a20 * w0 + a21 * w1 + a22 * w2 + a23 * w3)
+            x3 = nr - (a30 * w0 + a31 * w1 + a32 * w2 + a33 * w3)
+            if x0 < b0:
+                b0, s0 = x0, r
+            if x1 < b1:
+                b1, s1 = x1, r
+            if x2 < b2:
+                b2, s2 = x2, r
+            if x3 < b3:
+                b3, s3 = x3, r
+        out[i], out[i + 1], out[i + 2], out[i + 3] = s0, s1, s2, s3
+
+
+@_jit
+def reach_many(w, theta, A, metric, u, corrections, origins, axes, sliding, tip, cams,
+               winner, thetas, seen, ends):
+    """`vmc.learner.position` for K networks and M targets seen at u (K, M, 4), compiled.
+
+    Fills winner (K, M), thetas (C + 1, K, M, L), seen (C + 1, K, M, 4) and the true end-effector
+    positions ends (C + 1, K, M, 3) [ground truth, for the evaluation]. The winner is found as in
+    `vmc.learner.winners`: argmin_r |w_r|²_M - 2 u·(M w_r).
+    """
+    K, M = u.shape[0], u.shape[1]
+    N, L = w.shape[1], theta.shape[2]
+    wm = np.empty((4, N))
+    norms = np.empty(N)
+    th = np.empty(L)
+    v = np.empty(4)
+    p = np.empty(3)
+    for k in range(K):
+        finite_w = True
+        for r in range(N):
+            acc = 0.0
+            for j in range(4):
+                wm[j, r] = w[k, r, j] * metric[k, j]
+                acc += wm[j, r] * w[k, r, j]
+            norms[r] = acc
+            finite_w = finite_w and np.isfinite(acc)
+        _winners(wm, norms, finite_w, u[k], winner[k])
+        for i in range(M):
+            s = winner[k, i]
+            for l in range(L):
+                acc = 0.0
+                for j in range(4):
+                    acc += A[k, s, l, j] * (u[k, i, j] - w[k, s, j])
+                th[l] = theta[k, s, l] + acc
+            for c in range(corrections + 1):
+                if c > 0:  # where the cameras did not see the end effector, there is nothing to correct by
+                    finite = True
+                    for j in range(4):
+                        finite = finite and np.isfinite(v[j])
+                    if finite:
+                        for l in range(L):
+                            acc = 0.0
+                            for j in range(4):
+                                acc += A[k, s, l, j] * (u[k, i, j] - v[j])
+                            th[l] += acc
+                _move(th, origins, axes, sliding, tip, cams, p, v)
+                thetas[c, k, i] = th
+                seen[c, k, i] = v
+                ends[c, k, i] = p
+
+
+# --- the glue: what vmc.learner calls ---------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _lattice_index(shape: tuple) -> np.ndarray:
+    """Squared lattice distances (N, N) as integers (indices into the per-step neighbourhood table),
+    and one more than the largest."""
+    d2 = squared_lattice_distances(shape)
+    index = np.rint(d2).astype(np.int64)
+    if not np.array_equal(index, d2):
+        raise ValueError("squared lattice distances must be whole numbers")
+    return index, int(index.max()) + 1
+
+
+def learn_steps(learner, n: int, x: np.ndarray | None = None):
+    """Take n learning steps of `learner` in compiled code; returns the last step's Movement.
+
+    x (K, 3): the one step's targets (n must be 1), else drawn from the training generators
+    exactly as `WorkSpace.sample_each` draws them step by step.
+    """
+    from .learner import Movement
+
+    cfg, world = learner.config, learner.world
+    K, L = learner.K, learner.L
+    ws = cfg.workspace
+    if x is None:
+        draws = np.stack([rng.random((n, 3)) for rng in learner.train_rngs], axis=1)  # (n, K, 3)
+        targets = np.asarray(ws.low) + draws * ws.size
+    else:
+        targets = np.asarray(x, dtype=float).reshape(1, K, 3)
+    sch = cfg.schedules
+    schedules = np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+    limit = -1.0 if cfg.max_theta_step is None else float(cfg.max_theta_step)
+    last, last_s = np.empty((K, 12 + 2 * L)), np.empty(K, dtype=np.int64)
+    args = (learner.w, learner.theta, learner.A, learner.metric, targets, schedules,
+            *_lattice_index(tuple(cfg.lattice_shape)), int(learner.t), cfg.min_delta_v ** 2, limit,
+            learner.guard_count, learner.unseen_count, learner.diverged_at, *world_arrays(world), last, last_s)
+    res = learner.redundancy
+    if res is None:
+        learn(*args)
+    else:
+        if res.explore:
+            normals = np.stack([rng.standard_normal((n, L)) for rng in res.rngs], axis=1)
+        else:
+            normals = np.zeros((n, K, L))
+        last_P = np.empty((K, L, L))
+        learn_redundant(*args, res.B, np.ascontiguousarray(res.row_weights, dtype=float), res.theta0,
+                                int(res.task_dim), res.null_gain, res.midrange_gain, res.explore, normals, last_P)
+        res.last_projector, res._B_star = last_P, None
+    return Movement(targets[-1].copy(), last[:, :4], last_s, last[:, 12:12 + L], last[:, 4:8],
+                    last[:, 12 + L:], last[:, 8:12])
+
+
+def position(learner, u: np.ndarray, corrections: int, network: slice | None = None):
+    """`vmc.learner.position` for the learner's own world, compiled: (Positioning, true ends (C + 1, K, M, 3))."""
+    from .learner import Positioning
+
+    k = slice(None) if network is None else network
+    w, theta, A, metric = learner.w[k], learner.theta[k], learner.A[k], learner.metric[k]
+    u = np.ascontiguousarray(u, dtype=float)
+    K, M = u.shape[:2]
+    L = theta.shape[2]
+    winner = np.empty((K, M), dtype=np.int64)
+    thetas, seen, ends = np.empty((corrections + 1, K, M, L)), np.empty((corrections + 1, K, M, 4)), \
+        np.empty((corrections + 1, K, M, 3))
+    reach_many(w, theta, A, metric, u, int(corrections), *world_arrays(learner.world), winner, thetas, seen, ends)
+    return Positioning(winner, thetas, seen), ends

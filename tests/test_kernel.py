@@ -1,0 +1,168 @@
+"""The compiled kernel (vmc.kernel) against the NumPy rule it mirrors (vmc.learner.Learner._step).
+
+One step from the same state agrees to rounding; generators, counters and the divergence guard
+behave the same; evaluations agree; whole runs converge alike. No timings here (see `vmc bench`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vmc.config import Config, GasConfig, Schedule, Schedules
+from vmc.evaluation import positioning_error
+from vmc.experiments import run_curve
+from vmc.learner import Learner
+
+pytest.importorskip("numba")
+
+SMALL = (4, 3, 2)
+
+
+def _twins(config: Config, warm: int = 60) -> tuple[Learner, Learner]:
+    """Two learners in the same state after `warm` NumPy steps."""
+    a, b = Learner(config), Learner(config)
+    a.step(warm, kernel=False)
+    b.step(warm, kernel=False)
+    return a, b
+
+
+def _assert_same_state(a: Learner, b: Learner, rtol: float = 1e-12) -> None:
+    for name in ("w", "theta", "A"):
+        x, y = getattr(a, name), getattr(b, name)
+        np.testing.assert_allclose(y, x, rtol=0, atol=rtol * np.abs(x).max(), err_msg=name)
+    if a.redundancy is not None:
+        np.testing.assert_allclose(b.redundancy.B, a.redundancy.B, rtol=0, atol=rtol * np.abs(a.redundancy.B).max())
+    assert a.t == b.t
+    for name in ("guard_count", "unseen_count", "diverged_at"):
+        assert getattr(a, name).tolist() == getattr(b, name).tolist(), name
+
+
+def _assert_same_movement(a: Learner, b: Learner) -> None:
+    assert a.last.winner.tolist() == b.last.winner.tolist()
+    for name in ("target", "u", "theta_gross", "v_gross", "theta_final", "v_final"):
+        np.testing.assert_allclose(getattr(b.last, name), getattr(a.last, name), rtol=1e-12, atol=1e-14, err_msg=name)
+
+
+def _constant(name, value):
+    return Schedule(value, value, 10_000, name)
+
+
+@pytest.mark.parametrize("config", [
+    Config(seeds=(0, 1)),
+    Config.book(seeds=(3,)),
+    Config(seeds=(2,), max_theta_step=0.01),  # the trust region scales steps down
+    Config(seeds=(5,), schedules=Schedules(sigma_out=_constant("sigma_out", 0.0), sigma=_constant("sigma", 0.0))),
+    Config(arm="arm5", seeds=(0, 1)),
+    Config(arm="arm5", seeds=(4,), midrange_gain=0.3),
+    Config(arm="arm5", seeds=(6,), null_space="none"),
+], ids=["default", "book", "trust-region", "no-cooperation", "arm5", "arm5-midrange", "arm5-book-rule"])
+def test_one_step_agrees_with_the_numpy_rule(config):
+    a, b = _twins(config.replace(lattice_shape=SMALL) if config.arm == "arm3" else config)
+    a.step(1, kernel=False)
+    b.step(1, kernel=True)
+    _assert_same_state(a, b)
+    _assert_same_movement(a, b)
+    if a.redundancy is not None:
+        np.testing.assert_allclose(b.redundancy.last_projector, a.redundancy.last_projector, atol=1e-12)
+
+
+def test_many_steps_draw_the_same_targets_and_leave_the_generators_alike():
+    a, b = _twins(Config(seeds=(0, 1, 2), lattice_shape=SMALL), warm=5)
+    a.step(20, kernel=False)
+    b.step(20, kernel=True)
+    assert a.t == b.t == 25
+    for ga, gb in zip(a.train_rngs + a.eval_rngs, b.train_rngs + b.eval_rngs):
+        assert ga.bit_generator.state == gb.bit_generator.state
+    _assert_same_state(a, b, rtol=1e-10)  # 20 steps of rounding
+    _assert_same_movement(a, b)
+
+
+def test_exploration_draws_alike_on_the_redundant_arm():
+    a, b = _twins(Config(arm="arm5", seeds=(1,)), warm=40)
+    a.step(3, kernel=False)
+    b.step(3, kernel=True)
+    assert [g.bit_generator.state for g in a.redundancy.rngs] == [g.bit_generator.state for g in b.redundancy.rngs]
+    _assert_same_state(a, b, rtol=1e-10)
+
+
+def test_learn_at_agrees():
+    a, b = _twins(Config(seeds=(0, 1), lattice_shape=SMALL))
+    a._step(np.array([[0.3, 0.0, 0.1]] * 2))  # the NumPy rule with a placed target
+    b.learn_at((0.3, 0.0, 0.1))
+    _assert_same_state(a, b)
+    np.testing.assert_allclose(b.last.target, [[0.3, 0.0, 0.1]] * 2)
+
+
+def test_guard_and_divergence_agree():
+    """|Δv| below the guard keeps A (counted); an exploding A diverges that network only."""
+    a, b = _twins(Config(seeds=(0, 1), lattice_shape=SMALL, min_delta_v=1.0))  # every |Δv| fails the guard
+    a.step(2, kernel=False)
+    b.step(2, kernel=True)
+    assert b.guard_count.tolist() == a.guard_count.tolist() and min(b.guard_count) > 0
+    _assert_same_state(a, b)
+    a, b = _twins(Config(seeds=(0, 1), lattice_shape=SMALL))
+    for x in (a, b):
+        x.A[1] *= 1e12  # network 1 explodes on its next step
+    a.step(3, kernel=False)
+    b.step(3, kernel=True)
+    assert b.diverged_at.tolist() == a.diverged_at.tolist() == [-1, 60]
+    _assert_same_state(a, b)
+
+
+def test_evaluation_agrees_with_the_numpy_positioning(monkeypatch):
+    learner = Learner(Config(seeds=(0, 1)))
+    learner.step(500)
+    targets = learner.config.workspace.sample(np.random.default_rng(5), (2, 300))
+    compiled = positioning_error(learner, targets=targets)
+    monkeypatch.setenv("VMC_KERNEL", "0")
+    assert learner._world_kernel_reason() == "VMC_KERNEL=0 is set"
+    plain = positioning_error(learner, targets=targets)
+    np.testing.assert_allclose(compiled, plain, rtol=1e-12)
+    monkeypatch.delenv("VMC_KERNEL")
+    u = learner.world.look(targets)
+    p, q = learner.position(u, corrections=2), learner.position(u[:, :100], corrections=2)
+    assert p.winner.shape == (2, 300) and p.thetas.shape == (3, 2, 300, 3)
+    np.testing.assert_array_equal(p.winner[:, :100], q.winner)
+
+
+def test_what_the_kernel_does_not_cover_runs_the_numpy_rule():
+    gas = Learner(Config(input_map="gas", gas=GasConfig(), lattice_shape=SMALL))
+    assert "neural-gas" in gas.kernel_reason
+    gas.step(3)  # the NumPy rule, silently
+    assert gas.t == 3
+    with pytest.raises(RuntimeError, match="does not cover this learner: the neural-gas"):
+        gas.step(1, kernel=True)
+    assert Learner(Config(lattice_shape=SMALL)).kernel_reason is None
+
+
+def test_a_short_run_converges_alike():
+    """Rounding differences grow chaotically over a run, so per seed the curves differ; over
+    seeds the kernel's and the NumPy rule's errors are alike (medians within a few per cent)."""
+    config = Config(seeds=(0, 1, 2, 3))
+    numpy_curve = run_curve(config, steps=1000, extend_at=None, eval_every=1000, eval_targets=300,
+                            learner=_NumpyLearner(config))
+    kernel_curve = run_curve(config, steps=1000, extend_at=None, eval_every=1000, eval_targets=300)
+    a, b = np.median(numpy_curve.errors[-1], axis=0), np.median(kernel_curve.errors[-1], axis=0)
+    assert np.all(np.abs(b / a - 1) < 0.15), (a, b)
+    assert np.all(kernel_curve.errors[-1] < 0.5 * kernel_curve.errors[0])  # and it did learn
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["arm3", "arm5"])
+def test_a_full_run_converges_alike(arm):
+    config = Config(arm=arm, seeds=tuple(range(8)))
+    numpy_curve = run_curve(config, steps=10_000, extend_at=None, eval_every=2000, eval_targets=1000,
+                            learner=_NumpyLearner(config))
+    kernel_curve = run_curve(config, steps=10_000, extend_at=None, eval_every=2000, eval_targets=1000)
+    assert np.all(np.isfinite(kernel_curve.errors)) and not any(d >= 0 for d in kernel_curve.diverged_at)
+    for e in (-2, -1):  # 8000 and 10 000 steps
+        a, b = np.median(numpy_curve.errors[e], axis=0), np.median(kernel_curve.errors[e], axis=0)
+        assert np.all(np.abs(b / a - 1) < 0.1), (e, a, b)
+
+
+class _NumpyLearner(Learner):
+    """A learner that always takes the NumPy rule (the reference)."""
+
+    def step(self, n: int = 1, kernel: bool | None = None) -> None:
+        super().step(n, kernel=False)
