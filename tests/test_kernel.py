@@ -166,3 +166,46 @@ class _NumpyLearner(Learner):
 
     def step(self, n: int = 1, kernel: bool | None = None) -> None:
         super().step(n, kernel=False)
+
+
+# --- start-up: a saved map is read without yourdfpy ---------------------------------------------------
+
+
+def test_a_saved_arm_reads_without_yourdfpy_and_moves_as_the_loaded_one(tmp_path):
+    from vmc.persistence import load_learner, save_learner
+    from vmc.robot import RobotModelError
+    from vmc.saved_arm import LazyURDF, chain_names
+
+    learner = Learner(Config(arm="arm5", lattice_shape=SMALL))
+    learner.step(5)
+    learner.extend_last_segment(0.03)
+    path = save_learner(learner, tmp_path / "m.npz")
+    full, lazy = load_learner(path), load_learner(path, lazy_urdf=True)
+    assert isinstance(lazy.world.base_arm.urdf, LazyURDF)
+    assert lazy.world.arm.joint_names == full.world.arm.joint_names == learner.world.arm.joint_names
+    assert lazy.world.arm.root_link == full.world.arm.root_link and lazy.world.arm.name == full.world.arm.name
+    theta = np.random.default_rng(0).uniform(-1, 1, (20, 5))
+    np.testing.assert_array_equal(lazy.world.arm.forward(theta), full.world.arm.forward(theta))  # extended too
+    assert lazy.world.arm.extension == pytest.approx(0.03)
+    np.testing.assert_array_equal(lazy.A, full.A)
+    assert lazy.world.arm.urdf_string() == full.world.arm.urdf_string()  # the URDF model, loaded when asked
+    text = full.world.base_arm.urdf_string()
+    with pytest.raises(RobotModelError, match="malformed"):
+        chain_names(text[: len(text) // 2], "end_effector")
+    with pytest.raises(RobotModelError, match="'nowhere' not in the saved URDF"):
+        chain_names(text, "nowhere")
+
+
+def test_vmc_reach_imports_neither_yourdfpy_nor_numba(tmp_path):
+    import subprocess
+    import sys
+
+    from vmc.persistence import save_learner
+
+    learner = Learner(Config(lattice_shape=SMALL))
+    learner.step(5)
+    path = save_learner(learner, tmp_path / "m.npz")
+    code = ("import sys; from vmc.cli import main; main(['reach', '--map', sys.argv[1], '0.3', '0', '0.1']); "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'yourdfpy', 'trimesh', 'scipy', 'numba', 'lxml'}))")
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True).stdout
+    assert "correction 2" in out and out.strip().endswith("[]"), out

@@ -424,7 +424,7 @@ def cmd_reach(args) -> int:
 
     from .persistence import load_learner
 
-    learner = load_learner(args.map)
+    learner = load_learner(args.map, lazy_urdf=True)  # yourdfpy only if the arm's URDF is used
     if args.network >= learner.K:
         raise UsageError(f"--network {args.network}: the map has {learner.K} network(s), 0..{learner.K - 1}")
     r = learner.reach(args.xyz, corrections=args.corrections, network=args.network)

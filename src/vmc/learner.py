@@ -136,7 +136,9 @@ class Learner:
     steps taken; guard_count (K,) how often |Δv| was too small for the A update (step 7).
     """
 
-    def __init__(self, config: Config = Config(), world: World | None = None):
+    def __init__(self, config: Config = Config(), world: World | None = None, *, initial: bool = True):
+        """`initial=False` skips drawing the initial state (zeros instead), for a learner whose
+        state is about to be filled in (vmc.persistence.load_learner)."""
         self.config = config
         self.world = world if world is not None else World.from_config(config)
         self.K = len(config.seeds)
@@ -155,7 +157,12 @@ class Learner:
         self.unseen_count = np.zeros(self.K, dtype=np.int64)
         self.diverged_at = np.full(self.K, -1, dtype=np.int64)  # step of divergence, -1 if none
         self.last: Movement | None = None
-        self.w, self.theta, self.A = self._initial_state(init_rngs)
+        if initial:
+            self.w, self.theta, self.A = self._initial_state(init_rngs)
+        else:
+            self.metric = np.ones((self.K, 4))
+            self.w, self.theta, self.A = np.zeros((self.K, self.N, 4)), np.zeros((self.K, self.N, self.L)), \
+                np.zeros((self.K, self.N, self.L, 4))
         # Redundant arm (L > 3): the learned null-space corrections of vmc.redundant, if enabled.
         self.redundancy = None
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.

@@ -400,7 +400,7 @@ def map_networks(path: str | os.PathLike) -> int:
 
 
 def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_nonfinite: bool = False,
-                 network: int | None = None) -> Learner:
+                 network: int | None = None, lazy_urdf: bool = False) -> Learner:
     """A new Learner, exactly as saved (state, step count, generators, arm extension, cameras).
 
     `network`: keep only that network of a map of several (one per seed): a learner of one
@@ -411,7 +411,9 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     newer vmc, or inconsistent; nothing outside the new learner is changed in any case. With
     `data` (from `map_bytes`), the map is read from memory and `path` only names it in messages;
     `allow_nonfinite` accepts NaN or inf in a network not marked diverged (a copy of a learner
-    that is about to find out, as the app's learner process receives it).
+    that is about to find out, as the app's learner process receives it). `lazy_urdf` builds the
+    arm from the saved arrays and reads yourdfpy only if the URDF model is used (vmc.saved_arm;
+    for a command that only moves the arm, it saves most of a second).
     """
     path = Path(path)
     header, urdf_text, arrays = read_map(path, data)
@@ -429,7 +431,13 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     if not isinstance(config, Config):
         raise MapFileError(f"{path} is corrupted (its configuration is a {type(config).__name__})")
     try:
-        arm = _arm_from_text(urdf_text, header["ee_link"], header.get("urdf_source"))
+        if lazy_urdf:
+            from .saved_arm import arm_from_saved
+
+            arm = arm_from_saved(urdf_text, header["ee_link"], {n: arrays[f"arm/{n}"] for n in _ARM_ARRAYS},
+                                 _mesh_dir(header.get("urdf_source")))
+        else:
+            arm = _arm_from_text(urdf_text, header["ee_link"], header.get("urdf_source"))
     except RobotModelError as exc:
         raise MapFileError(f"{path}: {_first_line(exc)}") from None
     # The saved arrays, not the URDF text's decimal rounding, define the arm the map learned.
@@ -474,7 +482,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
 
         world.sensors = SensorArray.fit(config.sensors, config.cameras, config.workspace, list(config.seeds))
     try:
-        learner = Learner(config, world=world)
+        learner = Learner(config, world=world, initial=False)  # its state is filled in below
     except (ConfigError, RobotModelError, ValueError) as exc:
         raise MapFileError(f"{path}: cannot rebuild the learner: {_first_line(exc)}") from None
 
@@ -557,13 +565,18 @@ def _generator(state: dict) -> np.random.Generator:
     return np.random.Generator(bit_generator)
 
 
+def _mesh_dir(source: str | None) -> str:
+    """The folder of the original URDF file if it is still there (its meshes), else ""."""
+    if source and Path(source).suffix.lower() == ".urdf" and Path(source).is_file():
+        return str(Path(source).resolve().parent)
+    return ""
+
+
 def _arm_from_text(text: str, ee_link: str, source: str | None) -> ArmModel:
     """The arm from the saved URDF text (meshes resolved next to the original file if it is there)."""
     import yourdfpy
 
-    mesh_dir = ""
-    if source and Path(source).suffix.lower() == ".urdf" and Path(source).is_file():
-        mesh_dir = str(Path(source).resolve().parent)
+    mesh_dir = _mesh_dir(source)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=True,
                                   load_meshes=False, mesh_dir=mesh_dir)
