@@ -1,11 +1,20 @@
-"""`vmc bench`: how fast the learner runs on this machine, against a plain NumPy reference.
+"""`vmc bench`: how fast the learner runs on this machine, each figure beside its reference.
 
-Every figure is measured in the same process, one after the other, best of a few repeats where a
-measurement is short (timings on a shared machine are noisy; the minimum is the least disturbed).
+Every figure is measured in the same process as its reference, one after the other, as the best
+of a few repeats (the least disturbed). In-process figures are CPU seconds of this process
+(`time.process_time`; with one BLAS thread and no other threads it equals wall time on a quiet
+machine, and it does not count the time a shared machine gives to other processes); the start-up
+of `vmc reach --map` is the wall time of a whole process, beside `python -c "import numpy"`.
+References: `vmc.reference.PlainLearner` (a straightforward NumPy implementation of the same rule),
+the library's own NumPy rule (`Learner.step(kernel=False)`), the 3-joint arm, one network.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from typing import Callable
 
@@ -15,66 +24,167 @@ from .experiments import run_curve
 from .learner import Learner
 from .reference import PlainLearner
 
+_clock = time.process_time
 
-def _best(fn: Callable[[], object], repeats: int) -> float:
+
+def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = _clock) -> float:
     """The shortest of `repeats` timings of fn(), in seconds."""
     best = float("inf")
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         fn()
-        best = min(best, time.perf_counter() - started)
+        best = min(best, clock() - started)
     return best
 
 
-def measure(quick: bool = False) -> dict[str, float]:
-    """All benchmark figures, in seconds (per step, per evaluation, per curve)."""
-    n_steps = 100 if quick else 2000
+class _NumpyRule(Learner):
+    """The library's learner taking the NumPy rule (the readable reference of vmc.kernel)."""
+
+    def step(self, n: int = 1, kernel: bool | None = None) -> None:
+        super().step(n, kernel=False)
+
+
+def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
+    """Seconds per learning step: n steps, `per_call` steps per call (None: all in one)."""
+    learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
+    per_call = per_call or n
+
+    def run():
+        for _ in range(n // per_call):
+            learner.step(per_call, kernel=kernel)
+
+    return _best(run, repeats) / n
+
+
+def _process(args: list[str], repeats: int) -> float:
+    """Wall seconds of a whole Python process running `args` (best of repeats)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    return _best(lambda: subprocess.run([sys.executable, *args], check=True, env=env, capture_output=True),
+                 repeats, time.perf_counter)
+
+
+def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]:
+    """All benchmark figures, in seconds (per step, per evaluation, per curve, per process)."""
+    n = 100 if quick else 2000
     repeats = 1 if quick else 3
     curve_steps = 200 if quick else 10_000
-    results: dict[str, float] = {"steps": n_steps, "curve_steps": curve_steps}
-    learners = {K: Learner(Config(seeds=tuple(range(K)))) for K in (1, 8)}
-    for K, learner in learners.items():
-        learner.step(50)  # warm-up: caches, first allocations
-        results[f"step_{K}"] = _best(lambda: learner.step(n_steps), repeats) / n_steps
+    r: dict[str, float] = {"steps": n, "curve_steps": curve_steps}
     plain = PlainLearner(seed=0)
-    for _ in range(50):
-        plain.step()
 
     def plain_steps():
-        for _ in range(n_steps):
+        for _ in range(n):
             plain.step()
 
-    results["step_plain"] = _best(plain_steps, repeats) / n_steps
-    for K, learner in learners.items():
-        results[f"eval_{K}"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
-    for K in (1, 8):
-        curve = run_curve(Config(seeds=tuple(range(K))), steps=curve_steps, extend_at=None, eval_every=100,
-                          eval_targets=1000)
-        results[f"curve_{K}"] = curve.seconds
-        results["curve_evals"] = len(curve.step)
-    return results
+    plain_steps()
+    r["step_plain"] = _best(plain_steps, repeats) / n
+    one, eight, five = Learner(Config()), Learner(Config(seeds=tuple(range(8)))), Learner(Config(arm="arm5"))
+    r["step_1"] = _steps(one, n, repeats)
+    r["step_1_each"] = _steps(one, n, repeats, per_call=1)
+    r["step_1_numpy"] = _steps(Learner(Config()), n, repeats, kernel=False)
+    r["step_8"] = _steps(eight, n, repeats)
+    r["step_8_numpy"] = _steps(Learner(Config(seeds=tuple(range(8)))), n, repeats, kernel=False)
+    r["step_arm5"] = _steps(five, n, repeats)
+    r["step_arm5_numpy"] = _steps(Learner(Config(arm="arm5")), n, repeats, kernel=False)
+    for K, learner in ((1, one), (8, eight)):
+        positioning_error(learner, 1000, corrections=2)
+        r[f"eval_{K}"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
+    os.environ["VMC_KERNEL"] = "0"
+    try:
+        for K, learner in ((1, one), (8, eight)):
+            r[f"eval_{K}_numpy"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
+    finally:
+        del os.environ["VMC_KERNEL"]
+
+    def curve(K, cls=Learner):
+        config = Config(seeds=tuple(range(K)))
+        started = _clock()
+        c = run_curve(config, steps=curve_steps, extend_at=None, eval_every=100, eval_targets=1000, learner=cls(config))
+        r["curve_evals"] = len(c.step)
+        return _clock() - started
+
+    r["curve_1"], r["curve_8"], r["curve_1_numpy"] = curve(1), curve(8), curve(1, _NumpyRule)
+    r.update(_startup(repeats, quick, one))
+    if compile_time:
+        r.update(_compile_times())
+    return r
+
+
+def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
+    """`vmc reach --map` as a whole process, beside `python -c "import numpy"` and the same reach
+    reading the map's URDF with yourdfpy (what it did before vmc.saved_arm)."""
+    from .persistence import save_learner
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = str(save_learner(learner, os.path.join(folder, "map.npz")))
+        reach = ["-m", "vmc.cli", "reach", "--map", path, "0.3", "0", "0.1"]
+        full = ["-c", "import sys; from vmc.persistence import load_learner; "
+                      "load_learner(sys.argv[1]).reach((0.3, 0, 0.1), corrections=2)", path]
+        count = 1 if quick else 3
+        return {"reach_process": _process(reach, count), "numpy_process": _process(["-c", "import numpy"], count),
+                "reach_yourdfpy_process": _process(full, count)}
+
+
+def _compile_times() -> dict[str, float]:
+    """First learning step of a fresh process with an empty numba cache (compiling) and with the
+    cache filled by it (loading), 3- and 5-joint arms: wall seconds, numba's import included."""
+    code = ("import time, sys; t = time.perf_counter(); from vmc.config import Config; from vmc.learner import Learner; "
+            "a = Learner(Config()); b = Learner(Config(arm='arm5')); t0 = time.perf_counter(); a.step(1); "
+            "from vmc.evaluation import positioning_error; positioning_error(a, 10); t1 = time.perf_counter(); "
+            "b.step(1); print(t1 - t0, time.perf_counter() - t1)")
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", NUMBA_CACHE_DIR=cache)
+        for label in ("compile", "cached"):
+            text = subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True, text=True).stdout
+            out[f"{label}_arm3"], out[f"{label}_arm5"] = map(float, text.split())
+    return out
 
 
 def report(r: dict[str, float]) -> str:
-    us = 1e6
+    us, ms = 1e6, 1e3
+
+    def row(what, value, unit, ref, ref_name, goal=""):
+        ratio = value / ref
+        return f"| {what} | {value * unit:,.1f} | {ref * unit:,.1f} {ref_name} | {ratio:.2f}× | {goal} |"
+
     lines = [
-        f"learning ({r['steps']:.0f} steps, best of repeats; 3-joint arm, 7x12x4 lattice)",
-        f"  1 network : {1 / r['step_1']:8.0f} steps/s            {r['step_1'] * us:7.1f} µs per step",
-        f"  8 networks: {1 / r['step_8']:8.0f} lockstep steps/s   {8 / r['step_8']:8.0f} network-steps/s total, "
-        f"{r['step_8'] * us / 8:6.1f} µs per network-step ({r['step_8'] / r['step_1']:.2f}x the time of one)",
-        f"  plain NumPy reference (vmc.reference.PlainLearner, 1 network): {r['step_plain'] * us:7.1f} µs per step "
-        f"(library / reference: {r['step_1'] / r['step_plain']:.2f})",
-        "evaluation (1000 targets, gross move + 2 corrections)",
-        f"  1 network : {r['eval_1'] * 1e3:7.2f} ms",
-        f"  8 networks: {r['eval_8'] * 1e3:7.2f} ms ({r['eval_8'] / r['eval_1']:.2f}x the time of one)",
-        f"full curve ({r['curve_steps']:.0f} steps, {r['curve_evals']:.0f} evaluations of 1000 targets)",
-        f"  1 network : {r['curve_1']:7.2f} s",
-        f"  8 seeds   : {r['curve_8']:7.2f} s ({r['curve_8'] / r['curve_1']:.2f}x the time of one)",
+        f"CPU time of this process (one BLAS thread), best of repeats; {r['steps']:.0f} learning steps per "
+        f"figure; 3-joint arm and 7x12x4 lattice unless said",
+        "",
+        "| figure | library | reference (same process) | library / reference | goal |",
+        "|---|---|---|---|---|",
+        row("learning step, 1 network (µs per step)", r["step_1"], us, r["step_plain"],
+            "plain NumPy reference (vmc.reference)", "≤ 0.3×"),
+        row("  the same, one step per call (µs)", r["step_1_each"], us, r["step_plain"], "plain NumPy"),
+        row("  the library's NumPy rule (µs)", r["step_1_numpy"], us, r["step_plain"], "plain NumPy"),
+        row("learning step, 8 networks in lockstep (µs)", r["step_8"], us, r["step_1"], "1 network"),
+        row("  the library's NumPy rule, 8 networks (µs)", r["step_8_numpy"], us, r["step_1_numpy"], "1 network"),
+        row("learning step, 5-joint arm (µs)", r["step_arm5"], us, r["step_1"], "3-joint arm", "≤ 1.5×"),
+        row("  the library's NumPy rule, 5-joint arm (µs)", r["step_arm5_numpy"], us, r["step_1_numpy"], "3-joint arm"),
+        row("evaluation, 1000 targets, 3 moves, 1 network (ms)", r["eval_1"], ms, r["eval_1_numpy"], "NumPy positioning",
+            "≤ 1 ms"),
+        row("  8 networks, per network (ms)", r["eval_8"] / 8, ms, r["eval_8_numpy"] / 8, "NumPy positioning", "≤ 1 ms"),
+        row(f"full curve, {r['curve_steps']:.0f} steps + {r['curve_evals']:.0f} evaluations, 1 network (s)",
+            r["curve_1"], 1, r["curve_1_numpy"], "NumPy rule"),
+        row("  8 networks (s)", r["curve_8"], 1, r["curve_1"], "1 network", "≤ 2×"),
+        row("  8 networks (s)", r["curve_8"], 1, r["curve_1_numpy"], "1 network, NumPy rule"),
+        row("`vmc reach --map` as a whole process, wall (s)", r["reach_process"], 1, r["numpy_process"],
+            "`python -c 'import numpy'`", "≤ 0.5 s"),
+        row("  reading the map's URDF with yourdfpy (s)", r["reach_yourdfpy_process"], 1, r["numpy_process"],
+            "`python -c 'import numpy'`"),
     ]
+    lines += ["", f"1 network: {1 / r['step_1']:,.0f} steps/s; 8 networks: {8 / r['step_8']:,.0f} network-steps/s; "
+                  f"the plain NumPy reference: {1 / r['step_plain']:,.0f} steps/s"]
+    if "compile_arm3" in r:
+        lines += [
+            row("first step + evaluation of a process, empty numba cache (s)", r["compile_arm3"], 1, r["cached_arm3"],
+                "cache filled"),
+            row("  then the 5-joint arm's first step (s)", r["compile_arm5"], 1, r["cached_arm5"], "cache filled"),
+        ]
     return "\n".join(lines)
 
 
-def run_bench(quick: bool = False, out: Callable[[str], None] = print) -> dict[str, float]:
-    results = measure(quick)
+def run_bench(quick: bool = False, compile_time: bool = False, out: Callable[[str], None] = print) -> dict[str, float]:
+    results = measure(quick, compile_time)
     out(report(results))
     return results

@@ -252,6 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="speed: learning steps per second, evaluation and full-curve times",
                        description="Measure the learner's speed on this machine against a plain NumPy reference.")
     b.add_argument("--quick", action="store_true", help="a short run (seconds), for tests")
+    b.add_argument("--compile", action="store_true",
+                   help="also time the first step of a process with an empty numba cache (compiling, a minute)")
     b.set_defaults(run=cmd_bench)
     return parser
 
@@ -481,7 +483,7 @@ def cmd_compare(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
 
-    run_bench(quick=args.quick)
+    run_bench(quick=args.quick, compile_time=args.compile)
     return 0
 
 
