@@ -152,14 +152,16 @@ def _null_projector(B, row_weights, task_dim, P):
                 wi = row_weights[i] * row_weights[i]
                 acc += wi * B[i, a] * B[i, b]
             G[a, b] = acc
-    for _ in range(30):  # quadratic convergence: a handful of sweeps
+    for _ in range(12):  # quadratic convergence: 3 or 4 sweeps
         off, total = 0.0, 0.0
         for a in range(L):
             for b in range(L):
                 total += G[a, b] * G[a, b]
                 if a != b:
                     off += G[a, b] * G[a, b]
-        if off <= 1e-31 * total:  # off-diagonal part below rounding of the largest entries
+        # Off-diagonal part at 1e-14 of the whole: the null directions to ~1e-13 (rounding of
+        # the largest entries keeps it from reaching 0, so an exact test would spin the sweeps out).
+        if off <= 1e-28 * total:
             break
         for p in range(L - 1):
             for q in range(p + 1, L):
