@@ -50,8 +50,10 @@ def serve(conn) -> None:
 
 
 def _serve(conn) -> None:
+    from vmc.learner import compiled_kernel
     from vmc.persistence import live_state, load_learner, set_live_state
 
+    compiled_kernel()  # numba's import (about a second) before "ready", not in the first step
     conn.send(("ready",))
     learner, generation = None, None
     pending = None  # a message that arrived while training and ends the run

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .learner import Learner, _kernel, position
+from .learner import Learner, compiled_kernel, position
 
 
 def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int = 2,
@@ -25,7 +25,7 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
         targets = np.broadcast_to(targets, (learner.K,) + targets.shape)
     world = learner.world
     if corrections >= 0 and learner._world_kernel_reason() is None:  # compiled (vmc.kernel), all networks in one call
-        _, ends = _kernel().position(learner, world.look(targets), corrections)
+        _, ends = compiled_kernel().position(learner, world.look(targets), corrections)
     else:
         ends = []  # where the end effector really was after each move, (K, M, 3) each
 

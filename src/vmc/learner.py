@@ -34,8 +34,8 @@ _THETA_LIMIT = 1e6
 _KERNEL = None  # vmc.kernel once imported (it imports numba: only when a learner first steps), False if missing
 
 
-def _kernel():
-    """The compiled kernel module vmc.kernel, or None where numba is not installed."""
+def compiled_kernel():
+    """The compiled kernel module vmc.kernel (importing numba once), or None where numba is not installed."""
     global _KERNEL
     if _KERNEL is None:
         try:
@@ -263,7 +263,7 @@ class Learner:
         True insists on the compiled kernel (RuntimeError naming what it does not cover).
         """
         if n > 0 and self._kernel_covers(kernel):
-            self.last = _kernel().learn_steps(self, n)
+            self.last = compiled_kernel().learn_steps(self, n)
             self.t += n
             return
         for _ in range(n):
@@ -288,7 +288,7 @@ class Learner:
             return "VMC_KERNEL=0 is set"
         if type(self.world) is not World or self.world.sensors is not None:
             return "only the ideal cameras of vmc.world.World are compiled"
-        if _kernel() is None:
+        if compiled_kernel() is None:
             return "numba is not installed (pip install 'vmc[fast]')"
         return None
 
@@ -310,7 +310,7 @@ class Learner:
         if not np.all(np.isfinite(x)):
             raise ValueError(f"target must be finite, got {np.asarray(target_xyz).tolist()}")
         if self._kernel_covers(None):
-            self.last = _kernel().learn_steps(self, 1, x.copy())
+            self.last = compiled_kernel().learn_steps(self, 1, x.copy())
             self.t += 1
         else:
             self._step(x.copy())
@@ -462,7 +462,7 @@ class Learner:
         if u.ndim == 2:
             u = np.broadcast_to(u, (self.K,) + u.shape)
         if u.size >= 256 and corrections >= 0 and self._world_kernel_reason() is None:  # many: compiled
-            return _kernel().position(self, u, corrections)[0]
+            return compiled_kernel().position(self, u, corrections)[0]
         return position(self.w, self.theta, self.A, u, self.world.move, corrections, self.metric)
 
     def reach(self, target_xyz, corrections: int = 1, network: int = 0) -> dict:
