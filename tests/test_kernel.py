@@ -149,14 +149,14 @@ def test_a_short_run_converges_alike():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("arm", ["arm3", "arm5"])
-def test_a_full_run_converges_alike(arm):
-    config = Config(arm=arm, seeds=tuple(range(8)))
-    numpy_curve = run_curve(config, steps=10_000, extend_at=None, eval_every=2000, eval_targets=1000,
+@pytest.mark.parametrize("arm, seeds, steps", [("arm3", 8, 10_000), ("arm5", 8, 10_000)])
+def test_a_full_run_converges_alike(arm, seeds, steps):
+    config = Config(arm=arm, seeds=tuple(range(seeds)))
+    numpy_curve = run_curve(config, steps=steps, extend_at=None, eval_every=steps // 5, eval_targets=1000,
                             learner=_NumpyLearner(config))
-    kernel_curve = run_curve(config, steps=10_000, extend_at=None, eval_every=2000, eval_targets=1000)
+    kernel_curve = run_curve(config, steps=steps, extend_at=None, eval_every=steps // 5, eval_targets=1000)
     assert np.all(np.isfinite(kernel_curve.errors)) and not any(d >= 0 for d in kernel_curve.diverged_at)
-    for e in (-2, -1):  # 8000 and 10 000 steps
+    for e in (-2, -1):  # the last two evaluations
         a, b = np.median(numpy_curve.errors[e], axis=0), np.median(kernel_curve.errors[e], axis=0)
         assert np.all(np.abs(b / a - 1) < 0.1), (e, a, b)
 
