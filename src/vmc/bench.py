@@ -173,14 +173,14 @@ def report(r: dict[str, float]) -> str:
         row("  reading the map's URDF with yourdfpy (s)", r["reach_yourdfpy_process"], 1, r["numpy_process"],
             "`python -c 'import numpy'`"),
     ]
-    lines += ["", f"1 network: {1 / r['step_1']:,.0f} steps/s; 8 networks: {8 / r['step_8']:,.0f} network-steps/s; "
-                  f"the plain NumPy reference: {1 / r['step_plain']:,.0f} steps/s"]
     if "compile_arm3" in r:
         lines += [
-            row("first step + evaluation of a process, empty numba cache (s)", r["compile_arm3"], 1, r["cached_arm3"],
-                "cache filled"),
+            row("first step + evaluation of a process, empty numba cache, wall (s)", r["compile_arm3"], 1,
+                r["cached_arm3"], "cache filled"),
             row("  then the 5-joint arm's first step (s)", r["compile_arm5"], 1, r["cached_arm5"], "cache filled"),
         ]
+    lines += ["", f"1 network: {1 / r['step_1']:,.0f} steps/s; 8 networks: {8 / r['step_8']:,.0f} network-steps/s; "
+                  f"the plain NumPy reference: {1 / r['step_plain']:,.0f} steps/s"]
     return "\n".join(lines)
 
 
