@@ -61,7 +61,7 @@ def test_relearn_options_are_checked():
 def test_detection_alone_leaves_learning_bit_identical():
     plain = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1)))
     watched = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1), relearn=RelearnConfig(respond=False)))
-    plain.step(400)
+    plain.step(400, kernel=False)  # the NumPy rule, as the watched learner's (vmc.kernel does not cover relearn)
     watched.step(400)
     for name in ("w", "theta", "A"):
         assert np.array_equal(getattr(plain, name), getattr(watched, name))
@@ -216,7 +216,7 @@ def trained_pair():
     out = []
     for relearn in (None, RelearnConfig()):
         learner = Learner(Config(seeds=(0, 1), relearn=relearn))
-        learner.step(5000)
+        learner.step(5000, kernel=False)  # both the NumPy rule (vmc.kernel does not cover relearn)
         out.append(learner)
     return out
 
@@ -231,7 +231,7 @@ def test_a_real_change_fires_the_alarm_and_the_response_recovers_faster(trained_
     assert sorted(k for k, _ in fast.relearn.alarms) == [0, 1]
     assert all(5000 < t <= 5030 for _, t in fast.relearn.alarms)  # noticed within 30 steps
     assert np.all(fast.relearn.verdict == -1) and np.all(fast.relearn.kappa == 0)  # the arm changed
-    book.step(300)
+    book.step(300, kernel=False)
     fast.step(270)
     e_book, e_fast = positioning_error(book, 500)[:, 1], positioning_error(fast, 500)[:, 1]
     assert np.all(e_fast < 0.6 * e_book)
@@ -257,12 +257,12 @@ def test_fast_relearning_after_the_extension_8_seeds():
     result = {}
     for name, relearn in (("book", None), ("relearn", RelearnConfig())):
         learner = Learner(Config(seeds=tuple(range(8)), relearn=relearn))
-        learner.step(7000)
+        learner.step(7000, kernel=False)  # both the NumPy rule, as when these were measured
         pre = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
         learner.extend_last_segment()
-        learner.step(300)
+        learner.step(300, kernel=False)
         at300 = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
-        learner.step(2700)
+        learner.step(2700, kernel=False)
         result[name] = (pre, at300, np.median(positioning_error(learner, EVAL_TARGETS)[:, 1]))
     pre, at300, final = result["relearn"]
     assert at300 < 1.45 * pre  # measured 1.31x (1.32x in expectation; 1.58x before catch-up and the relative ΔA)
