@@ -268,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="speed: learning steps per second, evaluation and full-curve times",
                        description="Measure the learner's speed on this machine against a plain NumPy reference.")
     b.add_argument("--quick", action="store_true", help="a short run (seconds), for tests")
+    b.add_argument("--compile", action="store_true",
+                   help="also time the first step of a process with an empty numba cache (compiling, a minute)")
     b.set_defaults(run=cmd_bench)
     return parser
 
@@ -507,7 +509,7 @@ def cmd_reach(args) -> int:
 
     from .persistence import load_learner
 
-    learner = load_learner(args.map)
+    learner = load_learner(args.map, lazy_urdf=True)  # yourdfpy only if the arm's URDF is used
     if args.network >= learner.K:
         raise UsageError(f"--network {args.network}: the map has {learner.K} network(s), 0..{learner.K - 1}")
     r = learner.reach(args.xyz, corrections=args.corrections, network=args.network)
@@ -568,7 +570,7 @@ def cmd_compare(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
 
-    run_bench(quick=args.quick)
+    run_bench(quick=args.quick, compile_time=args.compile)
     return 0
 
 
