@@ -78,3 +78,12 @@ def run_bench(quick: bool = False, out: Callable[[str], None] = print) -> dict[s
     results = measure(quick)
     out(report(results))
     return results
+
+
+def run_joints_bench(quick: bool = False, out: Callable[[str], None] = print) -> list[dict]:
+    """`vmc bench --joints`: per-step cost over 3…12-joint chains (vmc.bench_joints)."""
+    from .bench_joints import measure_joints, report_joints
+
+    rows = measure_joints(quick)
+    out(report_joints(rows))
+    return rows

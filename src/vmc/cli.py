@@ -252,6 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="speed: learning steps per second, evaluation and full-curve times",
                        description="Measure the learner's speed on this machine against a plain NumPy reference.")
     b.add_argument("--quick", action="store_true", help="a short run (seconds), for tests")
+    b.add_argument("--joints", action="store_true",
+                   help="instead: the cost of a learning step and a move for arms of 3 to 12 joints")
     b.set_defaults(run=cmd_bench)
     return parser
 
@@ -479,8 +481,11 @@ def cmd_compare(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench
+    from .bench import run_bench, run_joints_bench
 
+    if args.joints:
+        run_joints_bench(quick=args.quick)
+        return 0
     run_bench(quick=args.quick)
     return 0
 

@@ -56,11 +56,12 @@ def load_urdf(arm: str | os.PathLike):
 
     path = robot_path(arm)
     try:
-        etree.parse(str(path), parser=etree.XMLParser(recover=False, remove_comments=True))
+        tree = etree.parse(str(path), parser=etree.XMLParser(recover=False, remove_comments=True))
     except etree.XMLSyntaxError as exc:
         raise RobotModelError(f"malformed URDF {path}: {exc}") from None
     except OSError as exc:
         raise RobotModelError(f"cannot read URDF {path}: {exc}") from None
+    _check_xml(tree.getroot(), path)
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   mesh_dir=str(path.parent))
@@ -77,6 +78,58 @@ def load_urdf(arm: str | os.PathLike):
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
+
+
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+# Where a URDF holds numbers that forward kinematics (or the drawing) uses: element, attribute, count.
+_NUMBERS = (("origin", "xyz", 3), ("origin", "rpy", 3), ("axis", "xyz", 3))
+
+
+def _check_xml(root, path) -> None:
+    """Refuse, before yourdfpy sees it, what it would misread: another format, a joint type URDF
+    does not have, NaN/inf or garbage where a number belongs (yourdfpy turns those into NaN
+    transforms, and trimesh warns on them, long before anything names the joint)."""
+    tag = root.tag if isinstance(root.tag, str) else "?"
+    if tag != "robot":
+        hint = " (an SDF file: vmc reads URDF only; convert it, e.g. with sdformat_urdf or gz)" if tag == "sdf" else ""
+        raise RobotModelError(f"{path} is not a URDF: its root element is <{tag}>, not <robot>{hint}")
+    declared = {j.get("name") for j in root.findall("joint")}
+    for joint in root.findall("joint"):  # direct children: <transmission> has <joint> elements too
+        name, kind = joint.get("name"), joint.get("type")
+        if kind not in _URDF_JOINT_TYPES:
+            raise RobotModelError(f"joint {name!r} in {path} has type {kind!r}, which URDF does not have "
+                                  f"({', '.join(_URDF_JOINT_TYPES)})")
+        _check_numbers(joint, f"joint {name!r}", path)
+        for limit in joint.findall("limit"):
+            for key in ("lower", "upper"):
+                if limit.get(key) is not None:
+                    _numbers(limit.get(key), 1, f"joint {name!r} limit {key}", path)
+        for mimic in joint.findall("mimic"):
+            if mimic.get("joint") not in declared:
+                raise RobotModelError(f"joint {name!r} in {path} mimics joint {mimic.get('joint')!r}, which is not declared")
+            for key in ("multiplier", "offset"):
+                if mimic.get(key) is not None:
+                    _numbers(mimic.get(key), 1, f"joint {name!r} mimic {key}", path)
+    for link in root.findall("link"):
+        for part in (*link.findall("visual"), *link.findall("collision")):
+            _check_numbers(part, f"link {link.get('name')!r} {part.tag}", path)
+
+
+def _check_numbers(element, what: str, path) -> None:
+    for child, attribute, count in _NUMBERS:
+        for node in element.findall(child):
+            if node.get(attribute) is not None:
+                _numbers(node.get(attribute), count, f"{what} {child} {attribute}", path)
+
+
+def _numbers(text: str, count: int, what: str, path) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split()])
+    except ValueError:
+        values = np.array([])
+    if len(values) != count or not np.all(np.isfinite(values)):
+        raise RobotModelError(f"{what} in {path} must be {count} finite number{'s' if count > 1 else ''}, got {text!r}")
+    return values
 
 
 def _unit_axis(joint) -> np.ndarray:
@@ -114,20 +167,31 @@ def _check_graph(robot, path) -> None:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ArmModel:
-    """A serial chain of L movable joints, as arrays.
+    """A serial chain with L independent joints (the learner's), as arrays.
+
+    The chain from the root to the end effector has M ≥ L movable joints: M - L of them mimic
+    another joint (angle = multiplier · source + offset, as the URDF says), so they are not the
+    learner's to command. Forward kinematics takes the L independent angles θ; the chain's angles
+    are q = θ @ coupling.T + coupling_offset.
 
     Attributes:
         name: robot name from the URDF.
-        joint_names: (L,) names of the movable joints, base to tip.
-        origins: (L, 4, 4) transform from the previous movable joint's frame (after its motion)
+        joint_names: (L,) names of the independent movable joints on the chain, base to tip.
+        origins: (M, 4, 4) transform from the previous movable joint's frame (after its motion)
             to this joint's frame, fixed joints in between folded in. The first is from the root.
-        axes: (L, 3) unit joint axes in the joint frames.
-        prismatic: (L,) True for prismatic joints (the rest turn).
+        axes: (M, 3) unit joint axes in the joint frames.
+        prismatic: (L,) True for prismatic independent joints (the rest turn).
         tip: (4, 4) transform from the last movable joint's frame to the end-effector link.
         lower, upper: (L,) joint limits (±inf for continuous joints).
         ee_link, root_link: link names.
         urdf: the yourdfpy.URDF this model was read from (for the viewer and the tests).
-        extension: how much the last segment has been lengthened relative to the file.
+        extension: how much the last segment (or the tool, where it has zero length) has been
+            lengthened relative to the file.
+        chain_names: (M,) every movable joint on the chain, mimic ones included.
+        chain_prismatic: (M,) which of them slide.
+        coupling, coupling_offset: (M, L), (M,) the chain's angles from θ (None: q = θ).
+        neutral: joint name -> the value joints off the chain are held at (within their limits).
+        source: the URDF file read (meshes are looked for from there), or None.
     """
 
     name: str
@@ -142,16 +206,27 @@ class ArmModel:
     root_link: str
     urdf: object
     extension: float = 0.0
+    chain_names: tuple[str, ...] = ()
+    chain_prismatic: np.ndarray | None = None
+    coupling: np.ndarray | None = None
+    coupling_offset: np.ndarray | None = None
+    neutral: dict = dataclasses.field(default_factory=dict)
+    source: Path | None = None
 
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
 
+    @property
+    def n_chain(self) -> int:
+        return len(self.origins)
+
     @classmethod
     def from_urdf(cls, arm: str | os.PathLike | object, ee_link: str = DEFAULT_EE_LINK) -> "ArmModel":
         """Read the chain root -> `ee_link` from a URDF (name in robots/, path, or yourdfpy.URDF)."""
-        urdf = arm if hasattr(arm, "robot") and hasattr(arm, "joint_map") else load_urdf(arm)
-        return cls._from_loaded(urdf, ee_link)
+        if hasattr(arm, "robot") and hasattr(arm, "joint_map"):
+            return cls._from_loaded(arm, ee_link)
+        return dataclasses.replace(cls._from_loaded(load_urdf(arm), ee_link), source=robot_path(arm).resolve())
 
     @classmethod
     def _from_loaded(cls, urdf, ee_link: str, extension: float = 0.0) -> "ArmModel":
@@ -187,10 +262,16 @@ class ArmModel:
                 f"joint {j.name!r} of type {j.type!r} on the chain to {ee_link!r} is not supported "
                 f"(revolute, continuous, prismatic, fixed)"
             )
-        if not any(j.type in _MOVABLE for j in chain):
-            raise RobotModelError(f"no movable joint on the chain from {root!r} to {ee_link!r}")
+        movable = [j for j in chain if j.type in _MOVABLE]
+        independent = [j for j in movable if j.mimic is None]
+        if not independent:
+            what = "movable joint" if not movable else "joint that is not a mimic joint"
+            raise RobotModelError(f"no {what} on the chain from {root!r} to {ee_link!r}")
+        lower, upper = zip(*(_limits(j, ee_link) for j in independent))
+        neutral = _neutral_values(robot, {j.name for j in independent})
+        coupling, offset = _coupling(movable, independent, {j.name: j for j in robot.joints}, neutral)
 
-        origins, axes, prismatic, names, lower, upper = [], [], [], [], [], []
+        origins, axes = [], []
         pending = np.eye(4)
         for joint in chain:
             origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
@@ -199,22 +280,13 @@ class ArmModel:
                 continue
             origins.append(pending)
             axes.append(_unit_axis(joint))
-            prismatic.append(joint.type == "prismatic")
-            names.append(joint.name)
-            lim = joint.limit
-            if joint.type == "continuous" or lim is None or lim.lower is None or lim.upper is None:
-                lower.append(-np.inf)
-                upper.append(np.inf)
-            else:
-                lower.append(float(lim.lower))
-                upper.append(float(lim.upper))
             pending = np.eye(4)
         return cls(
             name=robot.name,
-            joint_names=tuple(names),
+            joint_names=tuple(j.name for j in independent),
             origins=np.array(origins),
             axes=np.array(axes),
-            prismatic=np.array(prismatic, dtype=bool),
+            prismatic=np.array([j.type == "prismatic" for j in independent], dtype=bool),
             tip=pending,
             lower=np.array(lower),
             upper=np.array(upper),
@@ -222,101 +294,124 @@ class ArmModel:
             root_link=root,
             urdf=urdf,
             extension=extension,
+            chain_names=tuple(j.name for j in movable),
+            chain_prismatic=np.array([j.type == "prismatic" for j in movable], dtype=bool),
+            coupling=coupling,
+            coupling_offset=offset,
+            neutral=neutral,
         )
+
+    def chain_angles(self, theta: np.ndarray) -> np.ndarray:
+        """The angles (..., M) of every movable joint on the chain, mimic joints following θ (..., L)."""
+        theta = np.asarray(theta, dtype=float)
+        if self.coupling is None:
+            return theta
+        return theta @ self.coupling.T + self.coupling_offset
+
+    def urdf_configuration(self, theta: np.ndarray) -> dict[str, float]:
+        """Joint name -> value for posing the whole URDF (yourdfpy's update_cfg) at θ (L,): the
+        chain's independent joints at θ, every other actuated joint at its neutral value (mimic
+        joints follow their source in yourdfpy itself)."""
+        cfg = dict(self.neutral)
+        cfg.update(zip(self.joint_names, (float(v) for v in np.asarray(theta, dtype=float).reshape(-1))))
+        return cfg
 
     # --- forward kinematics -------------------------------------------------------------------
 
     def joint_transforms(self, theta: np.ndarray) -> np.ndarray:
-        """Per-joint transforms origin_j @ motion_j(theta_j), shape (..., L, 4, 4).
+        """Per-joint transforms origin_j @ motion_j(q_j) of the chain's M movable joints, (..., M, 4, 4).
 
-        Each transform is linear in (1, cos θ_j, sin θ_j, θ_j) with constant 4×4 coefficients
+        Each transform is linear in (1, cos q_j, sin q_j, q_j) with constant 4×4 coefficients
         (Rodrigues' formula for turning joints, a shift along the axis for prismatic ones), so all
         joints of all configurations come out of one matrix product.
         """
-        theta = np.asarray(theta, dtype=float)
-        coef = np.empty(theta.shape + (4,))
+        return self._chain_transforms(self.chain_angles(theta))
+
+    def _coefficients(self, q: np.ndarray) -> np.ndarray:
+        """(..., M, 4): (1, cos q, sin q, q) per chain joint (sliding joints do not turn)."""
+        coef = np.empty(q.shape + (4,))
         coef[..., 0] = 1.0
-        # cos θ and sin θ = cos(θ - π/2) in one call; prismatic joints do not turn.
-        turn = theta if not self._any_prismatic else np.where(self.prismatic, 0.0, theta)
+        # cos q and sin q = cos(q - π/2) in one call.
+        turn = q if not self._any_prismatic else np.where(self._slides, 0.0, q)
         np.cos(turn[..., None] - _COS_SIN_PHASE, out=coef[..., 1:3])
-        coef[..., 3] = theta
-        flat = np.matmul(coef[..., None, :], self._basis)  # (..., L, 1, 16)
-        return flat.reshape(theta.shape + (4, 4))
+        coef[..., 3] = q
+        return coef
+
+    def _chain_transforms(self, q: np.ndarray) -> np.ndarray:
+        flat = np.matmul(self._coefficients(q)[..., None, :], self._basis)  # (..., M, 1, 16)
+        return flat.reshape(q.shape + (4, 4))
 
     def forward(self, theta: np.ndarray) -> np.ndarray:
         """End-effector positions for joint angles `theta` (..., L): shape (..., 3)."""
         theta = np.asarray(theta, dtype=float)
         if theta.shape[-1:] != (self.n_joints,):
             raise ValueError(f"joint angles must have last dimension {self.n_joints}, got shape {theta.shape}")
+        q = self.chain_angles(theta)
         n = theta.size // self.n_joints
         if n > _MANY:
-            return self._forward_many(theta.reshape(n, self.n_joints)).reshape(theta.shape[:-1] + (3,))
-        t = self.joint_transforms(theta)
-        # Apply the chain to the tip point from the end backwards: L small mat-vec products.
+            return self._forward_many(q.reshape(n, self.n_chain)).reshape(theta.shape[:-1] + (3,))
+        t = self._chain_transforms(q)
+        # Apply the chain to the tip point from the end backwards: M small mat-vec products.
         # (Stacked products of single matrices: the result for one configuration does not
         # depend on how many others are computed with it, which keeps lockstep runs exact.)
         p = self.tip[:, 3:]
-        for j in range(self.n_joints - 1, -1, -1):
+        for j in range(self.n_chain - 1, -1, -1):
             p = t[..., j, :, :] @ p
         return p[..., :3, 0]
 
-    def _forward_many(self, theta: np.ndarray) -> np.ndarray:
-        """forward() for many configurations (n, L): one BLAS product per joint, then the chain."""
-        n, L = theta.shape
-        coef = np.empty((L, n, 4))
-        coef[..., 0] = 1.0
-        turn = theta.T if not self._any_prismatic else np.where(self.prismatic[:, None], 0.0, theta.T)
-        np.cos(turn[..., None] - _COS_SIN_PHASE, out=coef[..., 1:3])
-        coef[..., 3] = theta.T
-        t = np.matmul(coef, self._basis).reshape(L, n, 4, 4)
+    def _forward_many(self, q: np.ndarray) -> np.ndarray:
+        """forward() for many configurations, chain angles (n, M): one BLAS product per joint, then the chain."""
+        n, M = q.shape
+        t = np.matmul(np.swapaxes(self._coefficients(q), 0, 1), self._basis).reshape(M, n, 4, 4)
         p = np.broadcast_to(self.tip[:3, 3], (n, 3))
-        for j in range(L - 1, -1, -1):
+        for j in range(M - 1, -1, -1):
             p = np.einsum("nij,nj->ni", t[j, :, :3, :3], p) + t[j, :, :3, 3]
         return p
 
-    # --- the end effector as a multilinear function of (1, cos θ_j, sin θ_j) -----------------
+    # --- the end effector as a multilinear function of (1, cos q_j, sin q_j) -----------------
     #
-    # Each joint transform is linear in its coefficients (1, cos θ, sin θ) (turning) or (1, θ)
+    # Each joint transform is linear in its coefficients (1, cos q, sin q) (turning) or (1, q)
     # (sliding), so the homogeneous end-effector position is a sum over products of one
     # coefficient per joint: p = features(θ) @ position_tensor. For one or a few configurations
-    # this is fewer array operations than chaining 4×4 products, and any fixed linear map after
-    # it (the cameras) folds into the tensor.
+    # of a short chain this is fewer array operations than chaining 4×4 products, and any fixed
+    # linear map after it (the cameras) folds into the tensor. It has 3^M terms, so long chains
+    # use forward() instead (World.move decides by `n_terms`).
 
     @functools.cached_property
     def _term_columns(self) -> tuple:
-        return tuple(np.array([0, 3]) if slide else slice(0, 3) for slide in self.prismatic)
+        return tuple(np.array([0, 3]) if slide else slice(0, 3) for slide in self._slides)
+
+    @property
+    def n_terms(self) -> int:
+        """How many products position_features has: 3 per turning joint times 2 per sliding one."""
+        return int(np.prod([2 if slide else 3 for slide in self._slides]))
 
     @functools.cached_property
     def position_tensor(self) -> np.ndarray:
         """(T, 4): homogeneous end-effector position = position_features(θ) @ position_tensor."""
-        basis = self._basis.reshape(self.n_joints, 4, 4, 4)  # joint, coefficient, 4 × 4
+        basis = self._basis.reshape(self.n_chain, 4, 4, 4)  # joint, coefficient, 4 × 4
         q = self.tip[:, 3]
-        for j in range(self.n_joints - 1, -1, -1):
+        for j in range(self.n_chain - 1, -1, -1):
             q = np.einsum("bik,...k->b...i", basis[j][self._term_columns[j]], q)
         return q.reshape(-1, 4)
 
     def position_features(self, theta: np.ndarray) -> np.ndarray:
-        """(..., T): the products of one coefficient per joint that position_tensor weighs."""
-        theta = np.asarray(theta, dtype=float)
-        coef = np.empty(theta.shape + (4,))
-        coef[..., 0] = 1.0
-        turn = theta if not self._any_prismatic else np.where(self.prismatic, 0.0, theta)
-        np.cos(turn[..., None] - _COS_SIN_PHASE, out=coef[..., 1:3])
-        if self._any_prismatic:
-            coef[..., 3] = theta
+        """(..., T): the products of one coefficient per chain joint that position_tensor weighs."""
+        q = self.chain_angles(theta)
+        coef = self._coefficients(q)
         cols = self._term_columns
         features = coef[..., 0, :][..., cols[0]]
-        for j in range(1, self.n_joints):
+        for j in range(1, self.n_chain):
             terms = coef[..., j, :][..., cols[j]]
-            features = (features[..., :, None] * terms[..., None, :]).reshape(theta.shape[:-1] + (-1,))
+            features = (features[..., :, None] * terms[..., None, :]).reshape(q.shape[:-1] + (-1,))
         return features
 
     def frames(self, theta: np.ndarray) -> np.ndarray:
-        """World transforms of every movable joint frame and the end effector, (..., L + 1, 4, 4)."""
-        t = self.joint_transforms(np.asarray(theta, dtype=float))
-        out = np.empty(t.shape[:-3] + (self.n_joints + 1, 4, 4))
+        """World transforms of every movable chain joint's frame and the end effector, (..., M + 1, 4, 4)."""
+        t = self.joint_transforms(theta)
+        out = np.empty(t.shape[:-3] + (self.n_chain + 1, 4, 4))
         acc = np.broadcast_to(np.eye(4), t.shape[:-3] + (4, 4))
-        for j in range(self.n_joints):
+        for j in range(self.n_chain):
             acc = acc @ t[..., j, :, :]
             out[..., j, :, :] = acc
         out[..., -1, :, :] = acc @ self.tip
@@ -331,14 +426,18 @@ class ArmModel:
         return np.swapaxes((plus - minus) / (2 * step), -1, -2)
 
     @functools.cached_property
+    def _slides(self) -> np.ndarray:
+        return self.prismatic if self.chain_prismatic is None else self.chain_prismatic
+
+    @functools.cached_property
     def _any_prismatic(self) -> bool:
-        return bool(self.prismatic.any())
+        return bool(self._slides.any())
 
     @functools.cached_property
     def _basis(self) -> np.ndarray:
-        """(L, 4, 16): origin_j @ motion_j = Σ_b coef_b · basis[j, b], coef = (1, cos, sin, θ)."""
-        basis = np.zeros((self.n_joints, 4, 4, 4))
-        for j, (axis, slide) in enumerate(zip(self.axes, self.prismatic)):
+        """(M, 4, 16): origin_j @ motion_j = Σ_b coef_b · basis[j, b], coef = (1, cos, sin, q)."""
+        basis = np.zeros((self.n_chain, 4, 4, 4))
+        for j, (axis, slide) in enumerate(zip(self.axes, self._slides)):
             skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
             outer = np.outer(axis, axis)
             basis[j, 0, 3, 3] = 1.0
@@ -350,7 +449,7 @@ class ArmModel:
                 basis[j, 1, :3, :3] = np.eye(3) - outer
                 basis[j, 2, :3, :3] = skew
             basis[j] = self.origins[j] @ basis[j]
-        return basis.reshape(self.n_joints, 4, 16)
+        return basis.reshape(self.n_chain, 4, 16)
 
     # --- reach and lengthening ----------------------------------------------------------------
 
@@ -358,23 +457,34 @@ class ArmModel:
     def last_segment_length(self) -> float:
         return float(np.linalg.norm(self.tip[:3, 3]))
 
+    @property
+    def tool_direction(self) -> np.ndarray:
+        """(3,) unit vector, in the last movable joint's frame, along which extending lengthens the arm:
+        last joint → end effector, or — where those coincide — the end-effector frame's z axis
+        (a flange's tool axis), so extending a zero-length last segment mounts a longer tool."""
+        length = self.last_segment_length
+        return self.tip[:3, 3] / length if length > _ZERO_LENGTH else self.tip[:3, 2].copy()
+
     def lengthened(self, d: float = 0.05) -> "ArmModel":
         """A new model whose last segment (last movable joint -> end effector) is `d` longer.
 
         The URDF is rebuilt to match: the fixed joints between the last movable joint and the
         end-effector link are stretched along the segment, and cylinder visuals lying along it
-        grow with it, so the viewer shows the longer arm.
+        grow with it, so the viewer shows the longer arm. A zero-length last segment (the end
+        effector on the last joint's axis, as on most flanges) gets a tool of length d instead,
+        along the end-effector frame's z axis, drawn as a cylinder.
         """
         d = float(d)
         length = self.last_segment_length
         if not np.isfinite(d):
             raise ValueError(f"extension must be finite, got {d}")
-        if length == 0:
-            raise RobotModelError("the last segment has zero length; there is nothing to lengthen")
         if length + d <= 0:
             raise ValueError(f"extension {d} would make the last segment ({length:.4f}) non-positive")
-        direction = self.tip[:3, 3] / length
-        urdf = _lengthened_urdf(self.urdf, self.joint_names[-1], self.ee_link, direction, d)
+        direction = self.tool_direction
+        if length > _ZERO_LENGTH:
+            urdf = _lengthened_urdf(self.urdf, self.chain_names[-1], self.ee_link, direction, d)
+        else:
+            urdf = _with_tool(self.urdf, self.ee_link, self.tip[:3, :3].T @ direction, d)
         tip = self.tip.copy()
         tip[:3, 3] += d * direction
         return dataclasses.replace(self, tip=tip, urdf=urdf, extension=self.extension + d)
@@ -383,6 +493,64 @@ class ArmModel:
         """The URDF (as XML text) of this model, lengthening included."""
         text = self.urdf.write_xml_string()
         return text.decode() if isinstance(text, bytes) else text
+
+
+_ZERO_LENGTH = 1e-9
+TOOL_LINK_SUFFIX = "_vmc_tool"
+
+
+def _limits(joint, ee_link: str) -> tuple[float, float]:
+    """(lower, upper) of an independent chain joint; ±inf where unbounded. Refuses limits without motion."""
+    lim = joint.limit
+    if joint.type == "continuous" or lim is None or lim.lower is None or lim.upper is None:
+        return -np.inf, np.inf
+    lower, upper = float(lim.lower), float(lim.upper)
+    if not upper > lower:
+        raise RobotModelError(
+            f"joint {joint.name!r} on the chain to {ee_link!r} has limits [{lower:g}, {upper:g}], which leave "
+            f"no motion (make it a fixed joint, or give it a range)")
+    return lower, upper
+
+
+def _neutral(joint) -> float:
+    """0 where the limits allow it, else the middle of the range."""
+    lim = joint.limit
+    if joint.type == "continuous" or lim is None or lim.lower is None or lim.upper is None:
+        return 0.0
+    lower, upper = float(lim.lower), float(lim.upper)
+    return 0.0 if lower <= 0.0 <= upper else 0.5 * (lower + upper)
+
+
+def _neutral_values(robot, independent: set[str]) -> dict[str, float]:
+    """The held value of every actuated one-axis joint off the learner's chain."""
+    return {j.name: _neutral(j) for j in robot.joints
+            if j.type in _MOVABLE and j.mimic is None and j.name not in independent}
+
+
+def _coupling(movable, independent, joints: dict, neutral: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(M, L) multipliers and (M,) offsets giving the chain's angles from θ; (None, None) if q = θ."""
+    if len(movable) == len(independent):
+        return None, None
+    column = {j.name: i for i, j in enumerate(independent)}
+    coupling, offset = np.zeros((len(movable), len(independent))), np.zeros(len(movable))
+    for row, joint in enumerate(movable):
+        factor, shift, seen = 1.0, 0.0, set()
+        while joint.mimic is not None:  # a mimic of a mimic follows the first source
+            if joint.name in seen:
+                raise RobotModelError(f"mimic joints {sorted(seen)} mimic each other in a loop")
+            seen.add(joint.name)
+            m = joint.mimic
+            multiplier = 1.0 if m.multiplier is None else float(m.multiplier)
+            # q = factor · (multiplier · source + offset) + shift
+            shift += factor * (0.0 if m.offset is None else float(m.offset))
+            factor *= multiplier
+            joint = joints[m.joint]
+        if joint.name in column:
+            coupling[row, column[joint.name]] = factor
+            offset[row] = shift
+        else:  # the source is off the chain: held at its neutral value
+            offset[row] = factor * neutral.get(joint.name, 0.0) + shift
+    return coupling, offset
 
 
 def _lengthened_urdf(urdf, last_joint: str, ee_link: str, direction_local: np.ndarray, d: float):
@@ -423,4 +591,27 @@ def _lengthened_urdf(urdf, last_joint: str, ee_link: str, direction_local: np.nd
             cyl.length = float(cyl.length) + d
             origin[:3, 3] += 0.5 * d * direction_local
             visual.origin = origin
+    return yourdfpy.URDF(robot=robot, build_scene_graph=True, load_meshes=False)
+
+
+def _with_tool(urdf, ee_link: str, direction_ee: np.ndarray, d: float):
+    """Copy of `urdf` with a tool of length `d` on `ee_link`: a cylinder along `direction_ee`
+    (a unit vector in the end-effector frame) from the link's origin, on a link of its own."""
+    import yourdfpy
+
+    robot = copy.deepcopy(urdf.robot)
+    name = ee_link + TOOL_LINK_SUFFIX
+    robot.links = [link for link in robot.links if link.name != name]
+    robot.joints = [joint for joint in robot.joints if joint.child != name]
+    z = direction_ee / np.linalg.norm(direction_ee)
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    origin = np.eye(4)
+    origin[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    origin[:3, 3] = 0.5 * d * z
+    grey = yourdfpy.Material(name="vmc_tool", color=yourdfpy.Color(rgba=np.array([0.35, 0.35, 0.35, 1.0])))
+    visual = yourdfpy.Visual(name=name, origin=origin, material=grey,
+                             geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=max(0.004, 0.08 * d), length=d)))
+    robot.links.append(yourdfpy.Link(name=name, visuals=[visual]))
+    robot.joints.append(yourdfpy.Joint(name=name, type="fixed", parent=ee_link, child=name, origin=np.eye(4)))
     return yourdfpy.URDF(robot=robot, build_scene_graph=True, load_meshes=False)

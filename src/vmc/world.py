@@ -14,7 +14,11 @@ from .config import Config, WorkSpace
 from .robot import ArmModel
 
 
-_FEW = 64  # up to this many configurations, World.move uses the fused arm-and-camera map
+_FEW = 64  # up to this many configurations, World.move uses the fused arm-and-camera map ...
+# ... when it has at most this many terms (3 per turning joint times 2 per sliding one, multiplied:
+# it grows as 3^L, the chain of 4x4 products as L). Measured with `vmc bench --joints`: the fused map
+# is the cheaper one up to 5 turning joints (243 terms) and a little behind at 6.
+FUSED_MAX_TERMS = 243
 
 
 class World:
@@ -50,7 +54,7 @@ class World:
     def move(self, theta: np.ndarray) -> np.ndarray:
         """Command joint angles (..., L); return where the cameras see the end effector (..., 4)."""
         theta = np.asarray(theta, dtype=float)
-        if theta.size <= _FEW * theta.shape[-1]:
+        if self.fused and theta.size <= _FEW * theta.shape[-1]:
             # A few configurations (a learning step): arm and cameras as one multilinear map.
             # Row by row (a stack of one-row products), so lockstep networks stay exact.
             pc = (self.arm.position_features(theta)[..., None, :] @ self._arm_to_image())[..., 0, :]
@@ -58,6 +62,11 @@ class World:
         else:
             u = self.cameras.see(self.arm.forward(theta))
         return u if self.sensors is None else self.sensors.apply(u)
+
+    @property
+    def fused(self) -> bool:
+        """Whether a few configurations go through the fused arm-and-camera map (short chains)."""
+        return self.arm.n_terms <= FUSED_MAX_TERMS
 
     def _arm_to_image(self) -> np.ndarray:
         """(T, 8): position features -> camera numerators and depths, for the current arm and cameras."""
