@@ -93,6 +93,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="a robot name in robots/ (arm3, arm5) or a URDF path (default arm3); any serial chain "
                         "of revolute, continuous, prismatic and fixed joints up to --ee-link")
     g.add_argument("--ee-link", default="end_effector", help="end-effector link of the URDF (default end_effector)")
+    g.add_argument("--robot", default=None, metavar="NAME",
+                   help="a well-known arm from the gallery (vmc robots lists them: ur5, panda, xarm7, ...): its URDF, "
+                        "end-effector link (--ee-link overrides it) and automatic scene")
     g.add_argument("--config", default=None, metavar="FILE",
                    help="a TOML file with the scene, lattice, schedules, init and rule (examples/*.toml, "
                         "docs/any-robot.md); flags given here override it")
@@ -249,6 +252,14 @@ def build_parser() -> argparse.ArgumentParser:
     _model_options(v)
     v.set_defaults(run=cmd_compare)
 
+    ro = sub.add_parser("robots", help="the gallery of well-known arms for --robot NAME: joints, end-effector links",
+                        description="List the gallery's arms (from the optional example-robot-data package).")
+    ro.add_argument("--measure", action="store_true",
+                    help="also learn each for --steps steps with 2 seeds in its auto scene: the README's table")
+    ro.add_argument("--steps", type=_int_at_least(1), default=6000, help="steps of --measure (default 6000)")
+    ro.add_argument("names", nargs="*", metavar="NAME", help="only these robots (with --measure)")
+    ro.set_defaults(run=cmd_robots)
+
     b = sub.add_parser("bench", help="speed: learning steps per second, evaluation and full-curve times",
                        description="Measure the learner's speed on this machine against a plain NumPy reference.")
     b.add_argument("--quick", action="store_true", help="a short run (seconds), for tests")
@@ -270,6 +281,7 @@ def config_from_args(args, seeds: tuple[int, ...]):
                 values[f"{name}_{end}"] = value
     book = getattr(args, "book", False)
     step = None if (book or args.max_theta_step == 0) else args.max_theta_step
+    _apply_gallery_robot(args)
     config = Config(
         arm=args.arm, ee_link=args.ee_link, lattice_shape=args.lattice, seeds=seeds,
         schedules=Schedules.from_values(t_max=args.t_max, **values),
@@ -285,6 +297,20 @@ def config_from_args(args, seeds: tuple[int, ...]):
     from .variants import apply_flags
 
     return apply_flags(_with_scene(config, args, values), args)
+
+
+def _apply_gallery_robot(args) -> None:
+    """--robot NAME: the gallery arm's URDF and end-effector link (unless --ee-link is given), auto scene."""
+    if getattr(args, "robot", None) is None:
+        return
+    from .gallery import robot
+
+    entry = robot(args.robot)
+    if args.arm != "arm3":
+        raise UsageError(f"--robot {args.robot} and --arm/--urdf {args.arm} name two arms; give one")
+    args.arm = str(entry.path)
+    args.ee_link = entry.ee_link if args.ee_link == "end_effector" else args.ee_link
+    args.auto_scene = True
 
 
 # Config fields the model options set, with the flags and their defaults: with --config, a flag
@@ -477,6 +503,18 @@ def cmd_compare(args) -> int:
     print(table(results))
     print("wrote " + ", ".join(os.path.join(out, f) for f in
                                ("compare.csv", "compare.md") + (() if args.no_plot else ("compare.png",))))
+    return 0
+
+
+def cmd_robots(args) -> int:
+    from .gallery import listing, measure, robot
+
+    for name in args.names:
+        robot(name)  # an unknown name: one line, before anything runs
+    if not args.measure:
+        print(listing())
+        return 0
+    measure(args.names or None, steps=args.steps)
     return 0
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .config import INIT_KINDS, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
-from .reach import auto_scene, check_scene
+from .reach import auto_scene, check_init, check_scene
 from .robot import ArmModel, RobotModelError
 
 try:
@@ -264,6 +264,8 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
                                    f"{arm.last_segment_length:.4g} long), got {config.extension}")
     try:
         check_scene_fn(arm, config.workspace, config.cameras, field=names["workspace"], reach=reach)
+        if config.init.kind == "workspace" and config.init.theta_low is None and config.init.theta_high is None:
+            check_init(arm, config.workspace, config.n_nodes, field=names["workspace"])  # before init fails on it
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
 
@@ -271,7 +273,7 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
 def with_auto_scene(config: Config) -> Config:
     """`config` with the work space and cameras derived from its arm's reach (`auto_scene`)."""
     arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link, None)
-    workspace, cameras = auto_scene(arm)
+    workspace, cameras = auto_scene(arm, n_nodes=config.n_nodes)
     return config.replace(workspace=workspace, cameras=cameras)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import os
+import time
 from pathlib import Path
 
 from .robot import RobotModelError
@@ -47,24 +48,24 @@ class GalleryRobot:
 
 
 GALLERY: tuple[GalleryRobot, ...] = (
-    GalleryRobot("ur3", "ur_description/urdf/ur3_robot.urdf", "tool0", "Universal Robots UR3, 6 joints"),
-    GalleryRobot("ur5", "ur_description/urdf/ur5_robot.urdf", "tool0", "Universal Robots UR5, 6 joints"),
-    GalleryRobot("ur10", "ur_description/urdf/ur10_robot.urdf", "tool0", "Universal Robots UR10, 6 joints"),
+    GalleryRobot("ur3", "ur_description/urdf/ur3_robot.urdf", "tool0", "Universal Robots UR3"),
+    GalleryRobot("ur5", "ur_description/urdf/ur5_robot.urdf", "tool0", "Universal Robots UR5"),
+    GalleryRobot("ur10", "ur_description/urdf/ur10_robot.urdf", "tool0", "Universal Robots UR10"),
     GalleryRobot("panda", "panda_description/urdf/panda.urdf", "panda_hand_tcp",
-                 "Franka Emika Panda, 7 joints (the fingers held open, off the chain)"),
+                 "Franka Emika Panda (its fingers off the chain, held at their neutral opening)"),
     GalleryRobot("xarm7", "xarm_description/urdf/xarm7.urdf", "link_eef",
-                 "UFACTORY xArm7, 7 joints (end effector on the flange: extending mounts a tool)"),
-    GalleryRobot("z1", "z1_description/urdf/z1.urdf", "link06", "Unitree Z1, 6 joints (gripper off the chain)"),
+                 "UFACTORY xArm7 (end effector on the flange: extending mounts a tool)"),
+    GalleryRobot("z1", "z1_description/urdf/z1.urdf", "link06", "Unitree Z1 (end effector on the flange; the gripper joint off the chain)"),
     GalleryRobot("jaco", "kinova_description/robots/kinova.urdf", "j2s6s200_end_effector",
-                 "Kinova Jaco2 j2s6s200, 6 joints (fingers off the chain)"),
+                 "Kinova Jaco2 j2s6s200 (two fingers)"),
     GalleryRobot("so100", "so_arm_description/urdf/so100.urdf", "gripper",
-                 "SO-100, 5 joints (the jaw off the chain)"),
+                 "SO-100 (end effector on the wrist-roll axis; the jaw off the chain)"),
     GalleryRobot("so101", "so_arm_description/urdf/so101.urdf", "gripper_frame_link",
-                 "SO-101, 5 joints (the jaw off the chain)"),
+                 "SO-101 (the jaw off the chain)"),
     GalleryRobot("talos_left_arm", "talos_data/robots/talos_left_arm.urdf", "gripper_left_base_link",
-                 "PAL Talos, left arm, 7 joints (gripper mimic joints off the chain)"),
+                 "PAL Talos, left arm (its gripper's mimic joints off the chain)"),
     GalleryRobot("tiago_arm", "tiago_description/robots/tiago.urdf", "arm_tool_link",
-                 "PAL Tiago, arm with its torso lift, 8 joints (base wheels, head and hand off the chain)"),
+                 "PAL Tiago, torso lift and arm (wheels, head and hand off the chain)"),
 )
 NAMES = tuple(r.name for r in GALLERY)
 
@@ -94,3 +95,51 @@ def available() -> list[GalleryRobot]:
     """The gallery arms whose URDF is installed (none without the extra)."""
     folder = data_dir()
     return [] if folder is None else [r for r in GALLERY if (folder / r.urdf).is_file()]
+
+
+def config_for(name: str, **fields):
+    """The Config of gallery arm `name` in its automatic scene (other Config fields as given)."""
+    from .config import Config
+    from .config_file import with_auto_scene
+
+    entry = robot(name)
+    return with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
+
+
+def listing() -> str:
+    """`vmc robots`: the gallery with joint counts and end-effector links (or how to install it)."""
+    from .robot import ArmModel
+
+    installed = available()
+    if not installed:
+        return (f"The gallery ({', '.join(NAMES)}) comes from {DISTRIBUTION}, which is not installed.\n"
+                f"Get it with: {INSTALL_HINT}")
+    lines = [f"{'name':16s}{'joints':>7s}  {'end-effector link':24s}robot", ]
+    for entry in installed:
+        arm = ArmModel.from_urdf(entry.path, entry.ee_link)
+        lines.append(f"{entry.name:16s}{arm.n_joints:7d}  {entry.ee_link:24s}{entry.about}")
+    missing = sorted(set(NAMES) - {e.name for e in installed})
+    lines.append(f"(from {data_dir()}; use: vmc curve --robot NAME, python -m app --robot NAME)"
+                 + (f"; not in this {DISTRIBUTION}: {', '.join(missing)}" if missing else ""))
+    return "\n".join(lines)
+
+
+def measure(names=None, steps: int = 6000, seeds=(0, 1), out=print) -> list[dict]:
+    """`vmc robots --measure`: each arm learns `steps` steps with `seeds` in its auto scene; the
+    positioning error after two corrections (mean over seeds, % of the work space's longest edge)."""
+    from .experiments import run_curve
+    from .robot import ArmModel
+
+    rows = []
+    out("| robot | joints | end-effector link | error after %d steps (%d seeds, auto scene) | seconds |" % (steps, len(seeds)))
+    out("|---|---|---|---|---|")
+    for entry in [robot(n) for n in names] if names else available():
+        started = time.perf_counter()
+        config = config_for(entry.name, seeds=tuple(seeds))
+        curve = run_curve(config, steps=steps, extend_at=None, eval_every=steps, eval_targets=1000)
+        error = 100 * float(curve.errors[-1, :, 2].mean()) / config.workspace.length
+        row = {"robot": entry.name, "joints": ArmModel.from_urdf(entry.path, entry.ee_link).n_joints,
+               "ee_link": entry.ee_link, "error_percent": error, "seconds": time.perf_counter() - started}
+        rows.append(row)
+        out(f"| {row['robot']} | {row['joints']} | `{row['ee_link']}` | {error:.2f} % | {row['seconds']:.0f} |")
+    return rows

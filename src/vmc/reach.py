@@ -28,6 +28,10 @@ REACH_TOLERANCE = 1e-3
 MAX_UNREACHABLE = 0.01
 # Unbounded joints are sampled in [-π, π] (turning) or [-1, 1] length units (sliding).
 _FREE_TURN, _FREE_SLIDE = np.pi, 1.0
+# The learner's init draws at most this many random poses and keeps those that put the end
+# effector in the work space (Learner._sample_poses: 400 batches of 4096); a box is refused when
+# the expected number kept is below this many times the nodes it needs.
+INIT_POSES, INIT_MARGIN = 400 * 4096, 5.0
 
 
 def joint_box(arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
@@ -41,6 +45,37 @@ def joint_box(arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
 def random_poses(arm: ArmModel, n: int, rng: np.random.Generator) -> np.ndarray:
     low, high = joint_box(arm)
     return low + rng.random((n, arm.n_joints)) * (high - low)
+
+
+def init_box(arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
+    """The joint bounds the learner's init draws from (Learner._initial_state): the limits, with a
+    turning base joint kept to the front half (±π/2)."""
+    low, high = joint_box(arm)
+    if not arm.prismatic[0]:
+        low[0], high[0] = max(low[0], -np.pi / 2), min(high[0], np.pi / 2)
+    return low, high
+
+
+def init_fraction(arm: ArmModel, workspace: WorkSpace, samples: int = 20_000) -> float:
+    """Which fraction of the learner's random initial poses puts the end effector inside the box."""
+    low, high = init_box(arm)
+    poses = low + np.random.default_rng(4).random((samples, arm.n_joints)) * (high - low)
+    return float(np.mean(workspace.contains(arm.forward(poses))))
+
+
+def check_init(arm: ArmModel, workspace: WorkSpace, n_nodes: int = 336, field: str = "work space") -> None:
+    """ConfigError if the learner's init would not find `n_nodes` poses inside the box (with a margin)."""
+    fraction = init_fraction(arm, workspace)
+    needed = INIT_MARGIN * n_nodes / INIT_POSES
+    if fraction < needed:
+        raise ConfigError(
+            f"the {field} {_rounded(workspace.low)}..{_rounded(workspace.high)} is too small a part of what the "
+            f"arm reaches: {100 * fraction:.3f} % of random poses within the joint limits end inside it, and "
+            f"the initial lattice needs {100 * needed:.3f} %; make it larger")
+
+
+def _rounded(point) -> tuple:
+    return tuple(round(float(x), 3) for x in point)
 
 
 def base_point(arm: ArmModel) -> np.ndarray:
@@ -139,15 +174,16 @@ _CENTRE_X = (0.3, 0.35, 0.25, 0.4, 0.45, 0.5)
 _CENTRE_Z = (0.115, 0.15, 0.08, 0.2, 0.25)
 
 
-def auto_scene(arm: ArmModel, shrink: float = 0.85, tries: int = 12) -> tuple[WorkSpace, StereoPair]:
+def auto_scene(arm: ArmModel, shrink: float = 0.85, tries: int = 12, n_nodes: int = 336) -> tuple[WorkSpace, StereoPair]:
     """A work-space box and two cameras for `arm`, scaled like the book's set-up.
 
     The book's box and camera poses are scaled by s = (the arm's horizontal reach / 0.64, the
     book arm's) and moved to the arm's base (the first movable joint), so for the book's arm this
     is the book's scene. If the arm cannot reach all of that box, the box (the book's shape) is
     moved out, in or up and then shrunk until it can; the cameras keep their pose relative to the
-    box (focal length 0.05, so images are as large as the book's). Raises ConfigError if no box in
-    front of the base can be reached.
+    box (focal length 0.05, so images are as large as the book's). A box is only proposed if the
+    learner's init will find its `n_nodes` initial poses in it (`check_init`). Raises ConfigError
+    if no box in front of the base can be reached.
     """
     base = base_point(arm)
     scale = horizontal_reach(arm) / BOOK_REACH
@@ -168,21 +204,27 @@ def auto_scene(arm: ArmModel, shrink: float = 0.85, tries: int = 12) -> tuple[Wo
         cells = np.floor((centre + grid * half) / far).astype(np.int64).tolist()
         return all(any((c[0] + o[0], c[1] + o[1], c[2] + o[2]) in reached for o in around) for c in cells)
 
+    # Besides the book's places: where the learner's random initial poses put the end effector
+    # most (for arms that mostly reach elsewhere, like a humanoid's arm hanging at its side).
+    low, high = init_box(arm)
+    initial = arm.forward(low + np.random.default_rng(5).random((10_000, arm.n_joints)) * (high - low))
+    centres = [base + scale * np.array([cx, 0.0, cz]) for cz in _CENTRE_Z for cx in _CENTRE_X]
+    centres.append(np.median(initial, axis=0))
     half, box_scale = scale * (book_high - book_low) / 2, scale
     for _ in range(tries):
-        for cz in _CENTRE_Z:
-            for cx in _CENTRE_X:
-                centre = base + scale * np.array([cx, 0.0, cz])
-                if not plausible(centre, half):
-                    continue
-                box = WorkSpace(tuple(centre - half), tuple(centre + half))
-                if unreachable(arm, box, n_probe=24, retries=1)[0] > 0:  # a closer look
-                    continue
-                if unreachable(arm, box, n_probe=200)[0] <= MAX_UNREACHABLE / 2:
-                    return box, _cameras_for(centre, box_scale, book_centre)
+        for centre in centres:
+            if not plausible(centre, half):
+                continue
+            box = WorkSpace(tuple(centre - half), tuple(centre + half))
+            if init_fraction(arm, box) < INIT_MARGIN * n_nodes / INIT_POSES:
+                continue  # the learner's init would not find its poses in it
+            if unreachable(arm, box, n_probe=24, retries=1)[0] > 0:  # a closer look
+                continue
+            if unreachable(arm, box, n_probe=200)[0] <= MAX_UNREACHABLE / 2:
+                return box, _cameras_for(centre, box_scale, book_centre)
         half, box_scale = half * shrink, box_scale * shrink
-    raise ConfigError(f"auto scene: arm {arm.name!r} reaches no box of the book's shape in front of its base; "
-                      f"give the work space explicitly")
+    raise ConfigError(f"auto scene: arm {arm.name!r} reaches no box of the book's shape in front of its base "
+                      f"that its random initial poses fill; give the work space explicitly")
 
 
 def _cameras_for(centre: np.ndarray, box_scale: float, book_centre: np.ndarray) -> StereoPair:

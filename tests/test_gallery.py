@@ -1,0 +1,66 @@
+"""The gallery of well-known arms: `vmc robots`, `--robot NAME`, without the extra, and the auto
+scene each gets (which the learner's init must then accept)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vmc import RobotModelError
+from vmc.cli import main
+from vmc.gallery import GALLERY, INSTALL_HINT, available, robot
+from vmc.reach import INIT_MARGIN, INIT_POSES, auto_scene, init_fraction
+from vmc.robot import ArmModel
+
+pytestmark = pytest.mark.skipif(not available(), reason="example-robot-data (the robots extra) is not installed")
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_vmc_robots_lists_every_arm_with_its_joints_and_link(capsys):
+    code, out, _ = run(["robots"], capsys)
+    assert code == 0
+    for name, joints, link in (("ur5", 6, "tool0"), ("panda", 7, "panda_hand_tcp"), ("xarm7", 7, "link_eef"),
+                               ("tiago_arm", 8, "arm_tool_link")):
+        assert any(line.split()[:3] == [name, str(joints), link] for line in out.splitlines()), name
+    assert len(available()) == len(GALLERY)
+
+
+def test_without_the_extra_the_list_says_how_to_get_it(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("VMC_ROBOT_DATA", str(tmp_path / "nowhere"))
+    code, out, _ = run(["robots"], capsys)
+    assert code == 0 and INSTALL_HINT in out and "not installed" in out
+    code, _, err = run(["curve", "--robot", "ur5", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "example-robot-data, which is not installed: pip install" in err
+
+
+def test_an_unknown_robot_and_two_arms_at_once_are_one_line(capsys, tmp_path):
+    code, _, err = run(["curve", "--robot", "ur6", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "unknown robot 'ur6': the gallery has ur3, ur5" in err and err.count("\n") == 1
+    code, _, err = run(["curve", "--robot", "ur5", "--arm", "arm5", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "name two arms" in err
+    with pytest.raises(RobotModelError, match="unknown robot"):
+        robot("nosuch")
+
+
+def test_a_flange_arm_learns_and_extends_its_tool_from_the_command_line(capsys, tmp_path):
+    """xArm7's end effector lies on its last joint: --extend-at lengthens the tool, the CSV is written."""
+    code, out, err = run(["curve", "--robot", "xarm7", "--steps", "40", "--extend-at", "20", "--seeds", "1",
+                          "--eval-every", "20", "--eval-targets", "50", "--out", str(tmp_path / "x")], capsys)
+    assert code == 0, err
+    rows = (tmp_path / "x" / "curve.csv").read_text().splitlines()
+    assert sum(",True," in r or ",1," in r for r in rows[1:]) >= 1  # rows after the extension
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [r.name for r in GALLERY])
+def test_every_gallery_arm_gets_an_auto_scene_its_init_accepts(name):
+    entry = robot(name)
+    arm = ArmModel.from_urdf(entry.path, entry.ee_link)
+    box, cameras = auto_scene(arm)
+    assert init_fraction(arm, box) >= INIT_MARGIN * 336 / INIT_POSES
+    assert np.all(np.isfinite(cameras.see(box.corners())))
