@@ -1,7 +1,7 @@
 """Command line of the visualiser.
 
-    python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5] [--seed 0] [--run]
-                  [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene]
+    python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5|ur5|panda|...] [--seed 0] [--run]
+                  [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene] [--package-path DIR]
                   [--maps DIR] [--view-only] [--no-shadows]
 
 `--urdf` (with `--ee-link`) and/or `--config` add a custom robot to the robot dropdown and start
@@ -16,6 +16,9 @@ import os
 import sys
 from pathlib import Path
 
+from vmc.gallery import NAMES as GALLERY_NAMES
+from vmc.meshes import PACKAGE_PATH_ENV
+
 from .session import ROBOTS, SEED_MAX
 
 PROG = "python -m app"
@@ -26,8 +29,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (0.0.0.0 opens it to the network: see --view-only)")
     parser.add_argument("--port", type=int, default=8080, help="port (0 picks a free one; a busy one moves up)")
-    parser.add_argument("--robot", choices=ROBOTS, default=None,
-                        help="which bundled arm to start with (default arm3, or the custom robot if given)")
+    parser.add_argument("--robot", default=None, metavar="NAME",
+                        help="which arm to start with: arm3, arm5 (bundled) or a gallery arm (vmc robots lists them: "
+                             "ur5, panda, xarm7, ...); default arm3, or the custom robot if given")
     parser.add_argument("--seed", type=int, default=0, help=f"seed of the network (0..{SEED_MAX})")
     parser.add_argument("--run", action="store_true", help="start learning at once")
     robot = parser.add_argument_group("any robot (docs/any-robot.md)")
@@ -40,6 +44,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                             "--urdf/--ee-link override its arm")
     robot.add_argument("--auto-scene", action="store_true",
                        help="derive the work space and the cameras from the custom arm's reach")
+    robot.add_argument("--package-path", action="append", default=[], metavar="DIR",
+                       help="also look for meshes (package://NAME/... or relative paths) in DIR; repeatable "
+                            "(added to $VMC_PACKAGE_PATH; the URDF's folder and those above it come first)")
     parser.add_argument("--maps", default="maps", metavar="DIR",
                         help="the folder Save and Load use (created when first needed; default ./maps); "
                              "the page can name files in it, nothing else")
@@ -57,6 +64,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         parser.error("--ee-link needs --urdf (or --config)")
     if args.auto_scene and args.urdf is None and args.config is None:
         parser.error("--auto-scene needs --urdf or --config")
+    if args.robot is not None and args.robot not in ROBOTS and args.robot not in GALLERY_NAMES:
+        parser.error(f"argument --robot: unknown robot {args.robot!r} (choose from {', '.join(ROBOTS + GALLERY_NAMES)})")
+    for folder in args.package_path:
+        if not os.path.isdir(folder):
+            parser.error(f"--package-path {folder} is not a folder")
     if os.path.exists(args.maps) and not os.path.isdir(args.maps):
         parser.error(f"--maps {args.maps} is not a folder")
     return args
@@ -95,21 +107,49 @@ def custom_robot(args) -> tuple[str, object] | None:
     return name, config
 
 
+def gallery_robot(args) -> tuple[str, object] | None:
+    """(name, Config) of a gallery arm given with --robot, its auto scene derived and checked; else None."""
+    if args.robot is None or args.robot in ROBOTS:
+        return None
+    from vmc.gallery import config_for
+
+    return args.robot, config_for(args.robot, seeds=(args.seed,))
+
+
+def check_drawing(config) -> None:
+    """Raise RobotModelError (one line) if the arm of `config` cannot be drawn (a mesh file that is not
+    a mesh); its meshes stay cached for the scene, which also says which ones are missing."""
+    from vmc.meshes import visual_model
+    from vmc.robot import ArmModel
+
+    visual_model(ArmModel.from_urdf(config.arm, config.ee_link), warn=lambda line: None)
+
+
 def main(argv=None) -> None:
     """Start the visualiser and serve until Ctrl-C."""
     from .server import serve
 
     args = parse_args(argv)
+    if args.package_path:
+        os.environ[PACKAGE_PATH_ENV] = os.pathsep.join([*args.package_path, *filter(None, [os.environ.get(PACKAGE_PATH_ENV)])])
     try:
         custom = custom_robot(args)
+        gallery = gallery_robot(args)
+        robots = dict(r for r in (custom, gallery) if r) or None
+        robot = args.robot or (custom[0] if custom else "arm3")
+        check_drawing(robots[robot] if robots and robot in robots else _bundled(robot))
     except (ValueError, OSError) as exc:  # ConfigError and RobotModelError are ValueErrors
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"{PROG}: error: {text}", file=sys.stderr)
         raise SystemExit(2) from None
-    robots = dict([custom]) if custom else None
-    robot = args.robot or (custom[0] if custom else "arm3")
     serve(host=args.host, port=args.port, robot=robot, seed=args.seed, run=args.run, robots=robots,
           maps_dir=args.maps, view_only=args.view_only, shadows=args.shadows)
+
+
+def _bundled(name: str):
+    from vmc import Config
+
+    return Config(arm=name)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The 3-D scene: the arm (from its URDF), work space, ground, target and end effector, cameras.
+"""The 3-D scene: the arm (drawn from its URDF's meshes), work space, ground, target and end effector, cameras.
 
 Each camera is a frustum at its true pose, labelled, whose image plane shows that camera's view
 of the lattice (`views.py`), scaled up so that it is legible: every drawn point lies on the ray
@@ -8,6 +8,7 @@ All updates go through `Scene.update(snapshot, ...)`, called from the one push l
 
 from __future__ import annotations
 
+import sys
 import warnings
 
 import numpy as np
@@ -16,6 +17,7 @@ import viser.transforms as vtf
 from viser.extras import ViserUrdf
 
 from vmc import WorkSpace
+from vmc.meshes import visual_model
 
 from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
 
@@ -64,7 +66,9 @@ class Scene:
     def __init__(self, server: viser.ViserServer, world, lattice_shape, workspace, input_map: str = "lattice"):
         self.server = server
         self.urdf: ViserUrdf | None = None
-        self.urdf_model = None  # the yourdfpy.URDF shown
+        self.urdf_model = None  # the yourdfpy.URDF of the arm shown (its kinematic model)
+        self.arm = self.visual = None  # the vmc.ArmModel shown, and the yourdfpy.URDF with its meshes
+        self.arm_warnings: list[str] = []  # missing meshes and their fallbacks (also on stderr)
         self.arm_version = -1
         scene = server.scene
         scene.set_up_direction("+z")
@@ -133,8 +137,11 @@ class Scene:
 
     # --- updates ------------------------------------------------------------------------------
 
-    def set_arm(self, urdf) -> None:
-        """Show a (new) URDF: yourdfpy ignores a changed fixed-joint origin, so rebuild the node."""
+    def set_arm(self, arm) -> None:
+        """Show an arm (a vmc.ArmModel) drawn from its visual meshes (vmc.meshes: collision geometry
+        or a sphere where a mesh is missing, one warning line each). Rebuilt whenever the arm
+        changes: yourdfpy ignores a changed fixed-joint origin (a lengthened segment)."""
+        visual = visual_model(arm, warn=self._arm_warning)  # before removing the old one: it may raise
         if self.urdf is not None:
             # ViserUrdf.remove removes children twice, by design, and warns; warnings filters are
             # process-wide (not thread-safe), so remove each node that is still there instead.
@@ -147,8 +154,15 @@ class Scene:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
                     self.urdf.remove()
-        self.urdf = ViserUrdf(self.server, urdf, root_node_name="/robot")
-        self.urdf_model = urdf
+        self.urdf = ViserUrdf(self.server, visual, root_node_name="/robot", load_meshes=True)
+        self.urdf_model = arm.urdf  # the kinematic model it was drawn from
+        self.arm, self.visual = arm, visual
+        # Until the first pose: every joint at 0, or the nearest value its limits allow.
+        self.urdf.update_cfg(arm.urdf_configuration(np.clip(0.0, arm.lower, arm.upper)))
+
+    def _arm_warning(self, line: str) -> None:
+        self.arm_warnings.append(line)
+        print(f"warning: {line}", file=sys.stderr, flush=True)
 
     def follow(self, snap) -> bool:
         """Re-pose the scene if the snapshot's cameras, work space, lattice or input map changed;
@@ -165,11 +179,12 @@ class Scene:
         """Draw a snapshot; `drawings` are the camera views of it (one per camera, made by `self.views`
         after `follow(snap)`)."""
         if snap.arm_version != self.arm_version:
-            self.set_arm(snap.arm.urdf)
-            self.arm_version = snap.arm_version
+            self.arm_version = snap.arm_version  # first: an arm that cannot be drawn is said once, not every frame
+            self.set_arm(snap.arm)
         with self.server.atomic():
-            if snap.pose is not None and np.all(np.isfinite(snap.pose)):
-                self.urdf.update_cfg(snap.pose)
+            if snap.pose is not None and np.all(np.isfinite(snap.pose)) and self.arm is not None:
+                # every joint of the URDF: off-chain ones at their neutral values, mimic ones following
+                self.urdf.update_cfg(self.arm.urdf_configuration(snap.pose))
             self._update_markers(snap)
             for plane, drawing, seg, nodes, hi in zip(self.planes, drawings, self.segments, self.nodes, self.highlights):
                 self._update_view(plane, drawing, seg, nodes, hi)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import traceback
 
 import numpy as np
 import viser
@@ -58,6 +59,7 @@ class App:
         self.push_hz = push_hz
         self.pushes = 0
         self._last_key = None
+        self._reported = None  # the last drawing error written to the log
         self._stop = threading.Event()
         self._push_lock = threading.Lock()
         self.push()
@@ -85,9 +87,22 @@ class App:
             if self.scene.follow(snap):  # a nudged camera, another scene: the views change with it
                 panel.frames = self.scene.views.crops
             drawings = self.scene.views.drawings(snap, crosses=panel.show_crosses.value, tripods=panel.show_tripods.value)
-            self.scene.update(snap, drawings)
+            try:
+                self.scene.update(snap, drawings)
+            except Exception as exc:  # the panel (status, Run/Pause) stays live and says what happened
+                self.report("drawing the scene failed", exc)
             panel.update(snap, drawings)
             self.pushes += 1
+
+    def report(self, what: str, exc: BaseException) -> None:
+        """An error while drawing: one sentence in the page's status line, the traceback in the server
+        log (once per distinct error, not at every frame)."""
+        text = f"{what}: {type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}".rstrip(": ")
+        self.panel.error = text
+        if text != self._reported:
+            self._reported = text
+            print(f"vmc app: {text}", file=sys.stderr, flush=True)
+            traceback.print_exception(exc, file=sys.stderr)
 
     def _push_loop(self) -> None:
         period = 1.0 / self.push_hz
@@ -96,7 +111,7 @@ class App:
             try:
                 self.push(force=False)
             except Exception as exc:  # never let one bad frame kill the display; say what happened
-                self.panel.error = f"drawing failed: {type(exc).__name__}: {exc}"
+                self.report("drawing failed", exc)
             due = max(due + period, time.perf_counter())  # never try to catch up on missed frames
             self._stop.wait(due - time.perf_counter())
 

@@ -24,6 +24,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules, positioning_error
+from vmc.gallery import available as gallery_available, config_for as gallery_config
 from vmc.paths import smoothness, trace_diagonal
 from vmc.persistence import load_learner, map_networks, save_learner, set_live_state
 
@@ -194,10 +196,10 @@ class Session:
         self._stop = threading.Event()
         self._robots: dict[str, Config] = {name: Config(arm=name) for name in ROBOTS}
         self._robots.update(robots or {})
-        if robot not in self._robots:
-            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(self._robots)}")
-        self._schedules = self._robots[robot].schedules
-        self._options = Options.of(self._robots[robot])
+        # The gallery's arms (vmc.gallery, if installed): their auto scene is derived when first chosen.
+        self._gallery = [r.name for r in gallery_available() if r.name not in self._robots]
+        self._schedules = self._config(robot).schedules
+        self._options = Options.of(self._config(robot))
         self._running = False
         self._speed: float | None = None
         self._step_seconds = 1e-3  # measured cost of one learning step (sizes the batches)
@@ -215,13 +217,19 @@ class Session:
 
     @property
     def robots(self) -> tuple[str, ...]:
-        return tuple(self._robots)
+        return tuple(self._robots) + tuple(n for n in self._gallery if n not in self._robots)
+
+    def _config(self, robot: str) -> Config:
+        """The Config of a robot in the list (a gallery arm's is made, auto scene and all, when first asked)."""
+        if robot not in self._robots and robot in self._gallery:
+            self._robots[robot] = gallery_config(robot)
+        if robot not in self._robots:
+            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(self.robots)}")
+        return self._robots[robot]
 
     def _build(self, robot: str, seed: int, schedules: Schedules | None = None) -> Learner:
-        if robot not in self._robots:
-            raise ConfigError(f"unknown robot {robot!r}; choose one of {list(self._robots)}")
         schedules = self._schedules if schedules is None else schedules
-        config = self._robots[robot].replace(seeds=(seed,), schedules=schedules, **self._options.changes())
+        config = self._config(robot).replace(seeds=(seed,), schedules=schedules, **self._options.changes())
         return Learner(config)
 
     def _install(self, learner: Learner, robot: str, seed: int) -> None:
@@ -479,6 +487,7 @@ class Session:
             self._running = False
             self._plan.clear()
             self._message = f"learning stopped: {why[len('error: '):]}"
+            print(f"vmc app: {self._message}", file=sys.stderr, flush=True)  # the server log too
         elif self.learner.t in self._plan:
             self._carry_out(self._plan.pop(self.learner.t))
 
@@ -521,7 +530,7 @@ class Session:
                 path=path, path_targets=path_targets,
                 cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
                 input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
-                robots=tuple(self._robots), options=self._options,
+                robots=self.robots, options=self._options,
                 network=self._network,
             )
 

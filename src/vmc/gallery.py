@@ -100,10 +100,12 @@ def available() -> list[GalleryRobot]:
 def config_for(name: str, **fields):
     """The Config of gallery arm `name` in its automatic scene (other Config fields as given)."""
     from .config import Config
-    from .config_file import with_auto_scene
+    from .config_file import FLAG_NAMES, check_config, with_auto_scene
 
     entry = robot(name)
-    return with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
+    config = with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
+    check_config(config, f"robot {name}", reach=False, names=FLAG_NAMES)  # the auto scene guarantees reach
+    return config
 
 
 def listing() -> str:

@@ -19,6 +19,7 @@ warning line naming the file and the fallback. A file that is found but is not a
 from __future__ import annotations
 
 import copy
+import functools
 import os
 from pathlib import Path
 
@@ -134,16 +135,26 @@ def _sphere(visual, arm: ArmModel):
 
 
 class _MeshCheckedURDF(yourdfpy.URDF):
-    """yourdfpy.URDF that refuses a mesh file it cannot read, instead of silently drawing nothing for it."""
+    """yourdfpy.URDF that refuses a mesh file it cannot read (instead of drawing nothing for it) and
+    reads each file once per process (a lengthened arm is drawn anew from the same files)."""
 
     def _geometry2trimeshscene(self, geometry, load_file, force_mesh, skip_materials):
-        if geometry.mesh is None or not load_file:
+        if geometry.mesh is None or not load_file or force_mesh:
             return super()._geometry2trimeshscene(geometry, load_file, force_mesh, skip_materials)
-        name = geometry.mesh.filename
-        try:
-            scene = super()._geometry2trimeshscene(geometry, load_file, force_mesh, skip_materials)
-        except Exception as exc:
-            raise RobotModelError(f"mesh file {name} is not a mesh trimesh can read ({_first_line(exc)})") from None
-        if scene is None or not len(scene.geometry):
-            raise RobotModelError(f"mesh file {name} is not a mesh (trimesh found no geometry in it)")
-        return scene
+        path = self._filename_handler(fname=geometry.mesh.filename)
+        scene = _read_mesh(path, os.path.getmtime(path), bool(skip_materials)).copy()
+        return scene if geometry.mesh.scale is None else scene.scaled(geometry.mesh.scale)
+
+
+@functools.lru_cache(maxsize=512)
+def _read_mesh(path: str, mtime: float, skip_materials: bool):
+    """The trimesh.Scene in a mesh file (cached by path and modification time); copy before changing it."""
+    import trimesh
+
+    try:
+        scene = trimesh.load(path, ignore_broken=True, force="scene", skip_materials=skip_materials)
+    except Exception as exc:
+        raise RobotModelError(f"mesh file {path} is not a mesh trimesh can read ({_first_line(exc)})") from None
+    if not len(scene.geometry):
+        raise RobotModelError(f"mesh file {path} is not a mesh (trimesh found no geometry in it)")
+    return scene
