@@ -89,7 +89,9 @@ def test_a_gallery_robot_is_drawn_posed_learns_and_extends(browser, name, finger
         assert wait_until(lambda: app.scene.urdf_model is app.session.learner.world.arm.urdf, timeout=30)
         longer = app.session.learner.world.arm
         if arm.last_segment_length == 0:  # xArm7: the end effector on the flange; a tool is mounted
-            assert arm.ee_link + TOOL_LINK_SUFFIX in app.scene.visual.link_map
+            tool = arm.ee_link + TOOL_LINK_SUFFIX
+            assert tool in app.scene.visual.link_map
+            assert any(f"/{tool}/" in m.name for m in app.scene.urdf._meshes)  # its cylinder is drawn
         assert longer.last_segment_length == pytest.approx(arm.last_segment_length + longer.extension)
 
         # reach for the middle of the work space; the drawn end effector is where the model says
@@ -101,6 +103,8 @@ def test_a_gallery_robot_is_drawn_posed_learns_and_extends(browser, name, finger
         # the ee link's frame: moved out with a stretched segment; on a flange it stays, and the tool goes on
         np.testing.assert_allclose(drawn_end_effector(app), (longer if arm.last_segment_length > 0 else arm).forward(
             reach.thetas[-1]), atol=1e-9)
+        app.push()
+        assert app.panel.error == "", app.panel.error  # nothing went wrong drawing any of it
         if os.environ.get("VMC_ROBOT_SCREENSHOTS"):
             page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
             time.sleep(2.0)  # the software renderer needs a few frames

@@ -64,3 +64,21 @@ def test_every_gallery_arm_gets_an_auto_scene_its_init_accepts(name):
     box, cameras = auto_scene(arm)
     assert init_fraction(arm, box) >= INIT_MARGIN * 336 / INIT_POSES
     assert np.all(np.isfinite(cameras.see(box.corners())))
+
+
+def test_app_start_up_errors_are_the_clis_one_liners(capsys, tmp_path):
+    from app.__main__ import main as app_main
+    from vmc.bench_joints import serial_chain_urdf
+
+    with pytest.raises(SystemExit) as info:
+        app_main(["--robot", "ur6"])
+    assert info.value.code == 2 and "unknown robot 'ur6'" in capsys.readouterr().err
+    (tmp_path / "broken.stl").write_text("this is not a mesh")
+    urdf = tmp_path / "chain.urdf"
+    urdf.write_text(serial_chain_urdf(3).replace(
+        '<link name="l1"/>', '<link name="l1"><visual><geometry><mesh filename="broken.stl"/></geometry></visual></link>'))
+    with pytest.raises(SystemExit) as info:
+        app_main(["--urdf", str(urdf), "--auto-scene"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1
+    assert err.startswith("python -m app: error: mesh file ") and "broken.stl is not a mesh" in err

@@ -16,13 +16,13 @@ from .learner import Learner
 from .reference import PlainLearner
 
 
-def _best(fn: Callable[[], object], repeats: int) -> float:
-    """The shortest of `repeats` timings of fn(), in seconds."""
+def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter) -> float:
+    """The shortest of `repeats` timings of fn(), in seconds (of `clock`: wall time, or time.process_time)."""
     best = float("inf")
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         fn()
-        best = min(best, time.perf_counter() - started)
+        best = min(best, clock() - started)
     return best
 
 

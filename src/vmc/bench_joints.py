@@ -37,17 +37,9 @@ def serial_chain_urdf(n_joints: int, reach: float = 0.8) -> str:
     return "\n".join(lines)
 
 
-def _best(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        started = time.process_time()
-        fn()
-        best = min(best, time.process_time() - started)
-    return best
-
-
 def measure_joints(quick: bool = False, counts=JOINT_COUNTS) -> list[dict]:
     """Per joint count: seconds per learning step (1 network) and per World.move of one pose."""
+    from .bench import _best
     from .config import Config
     from .learner import Learner
     from .reach import auto_scene
@@ -63,8 +55,8 @@ def measure_joints(quick: bool = False, counts=JOINT_COUNTS) -> list[dict]:
             learner = Learner(Config(arm=str(path), workspace=workspace, cameras=cameras, seeds=(0,)))
             learner.step(20)  # warm-up: caches, first allocations
             theta = np.full((1, n), 0.3)
-            move = _best(lambda: [learner.world.move(theta) for _ in range(200)], repeats) / 200
-            step = _best(lambda: learner.step(steps), repeats) / steps
+            move = _best(lambda: [learner.world.move(theta) for _ in range(200)], repeats, time.process_time) / 200
+            step = _best(lambda: learner.step(steps), repeats, time.process_time) / steps
             rows.append({"joints": n, "step": step, "move": move, "fused": learner.world.fused})
     return rows
 

@@ -610,7 +610,8 @@ def _with_tool(urdf, ee_link: str, direction_ee: np.ndarray, d: float):
     origin[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
     origin[:3, 3] = 0.5 * d * z
     grey = yourdfpy.Material(name="vmc_tool", color=yourdfpy.Color(rgba=np.array([0.35, 0.35, 0.35, 1.0])))
-    visual = yourdfpy.Visual(name=name, origin=origin, material=grey,
+    # The visual's name must differ from the link's: viser names scene nodes after both.
+    visual = yourdfpy.Visual(name=f"{name}_cylinder", origin=origin, material=grey,
                              geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=max(0.004, 0.08 * d), length=d)))
     robot.links.append(yourdfpy.Link(name=name, visuals=[visual]))
     robot.joints.append(yourdfpy.Joint(name=name, type="fixed", parent=ee_link, child=name, origin=np.eye(4)))
