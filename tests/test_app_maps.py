@@ -386,7 +386,7 @@ def test_custom_urdf_flags_start_a_session_with_that_arm():
     assert name == "slider" and Path(config.arm).name == "slider.urdf" and config.ee_link == "tool"
     session = Session(name, 2, robots={name: config}, eval_targets=20)
     try:
-        assert session.robot == "slider" and session.robots == ("arm3", "arm5", "slider")
+        assert session.robot == "slider" and session.robots[:3] == ("arm3", "arm5", "slider")  # then the gallery's, if installed
         lrn = session.learner
         assert lrn.config.arm == config.arm and lrn.config.workspace == config.workspace and lrn.config.seeds == (2,)
         assert lrn.world.arm.prismatic.any()  # the slider's prismatic joint

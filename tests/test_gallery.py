@@ -57,8 +57,10 @@ def test_a_flange_arm_learns_and_extends_its_tool_from_the_command_line(capsys, 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [r.name for r in GALLERY])
-def test_every_gallery_arm_gets_an_auto_scene_its_init_accepts(name):
+@pytest.mark.parametrize("name", ["talos_left_arm", "tiago_arm", "so100"])
+def test_humanoid_and_small_arms_get_an_auto_scene_their_init_accepts(name):
+    """The Talos arm's first auto box (0.22 long, beside the body) left init 4 of 20 000 poses; now
+    a box is proposed only where init finds its nodes (the others: vmc robots --measure, browser tests)."""
     entry = robot(name)
     arm = ArmModel.from_urdf(entry.path, entry.ee_link)
     box, cameras = auto_scene(arm)
