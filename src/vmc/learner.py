@@ -290,6 +290,8 @@ class Learner:
             return "VMC_KERNEL=0 is set"
         if type(self.world) is not World or self.world.sensors is not None:
             return "only the ideal cameras of vmc.world.World are compiled"
+        if self.world.arm.coupling is not None:  # the compiled chain takes one angle per joint
+            return "an arm with mimic joints is not compiled"
         if compiled_kernel() is None:
             return "numba is not installed (pip install 'vmc[fast]')"
         return None
