@@ -180,6 +180,8 @@ class Panel:
         self.pixels = c(gui.add_number("Pixels across", initial_value=opt.pixels, min=2, step=1))
         self.noise = c(gui.add_number("Image noise (px)", initial_value=opt.noise_px, min=0.0, step=0.1))
         self.relearn = c(gui.add_checkbox("Fast re-learning", opt.relearn))
+        self.rapid = c(gui.add_checkbox("Rapid learning", opt.rapid, hint="head start of the schedules and a "
+                                        "memory of the moves for the poses (vmc.rapid)"))
         self.input_map = c(gui.add_dropdown("Input map", tuple(MAP_CHOICES.values()),
                                             initial_value=MAP_CHOICES[opt.input_map]))
         self.options_text = gui.add_markdown("")
@@ -189,6 +191,7 @@ class Panel:
         self._on_update(self.pixels, lambda e: self._set_option(pixels=e.target.value))
         self._on_update(self.noise, lambda e: self._set_option(noise_px=e.target.value))
         self._on_update(self.relearn, lambda e: self._set_option(relearn=bool(e.target.value)))
+        self._on_update(self.rapid, lambda e: self._set_option(rapid=bool(e.target.value)))
         self._on_update(self.input_map, lambda e: self._set_option(input_map=maps.get(e.target.value, e.target.value)))
 
     def _map_controls(self, gui) -> None:
@@ -399,6 +402,7 @@ class Panel:
             self.pixels.value = opt.pixels
             self.noise.value = opt.noise_px
             self.relearn.value = opt.relearn
+            self.rapid.value = opt.rapid
             self.input_map.value = MAP_CHOICES[opt.input_map]
         finally:
             self._syncing = False

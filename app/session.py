@@ -73,6 +73,7 @@ class Options:
     pixels: int = 512  # pixels across each sensor
     noise_px: float = 0.0  # Gaussian image noise, in pixels
     relearn: bool = False  # fast re-learning after a change noticed from the cameras (vmc.relearn)
+    rapid: bool = False  # rapid learning: the schedules' head start and the pose memory (vmc.rapid)
     input_map: str = "lattice"  # "lattice" (Kohonen, the book) or "gas" (neural gas)
 
     def __post_init__(self):
@@ -100,10 +101,11 @@ class Options:
         return cls(sensor="ideal" if sensor is None else sensor.mode,
                    pixels=512 if sensor is None else sensor.pixels,
                    noise_px=0.0 if sensor is None else sensor.noise_std,
-                   relearn=config.relearn is not None, input_map=config.input_map)
+                   relearn=config.relearn is not None, input_map=config.input_map, rapid=config.rapid is not None)
 
     def changes(self) -> dict:
         """The Config fields these options set."""
+        from vmc.rapid import RapidConfig
         from vmc.relearn import RelearnConfig
         from vmc.sensors import SensorModel
 
@@ -111,13 +113,15 @@ class Options:
         if self.sensor != "ideal":
             model = SensorModel(pixels=self.pixels, mode=self.sensor, noise_std=self.noise_px)
             sensors = (model, model)
-        return {"sensors": sensors, "relearn": RelearnConfig() if self.relearn else None, "input_map": self.input_map}
+        return {"sensors": sensors, "relearn": RelearnConfig() if self.relearn else None, "input_map": self.input_map,
+                "rapid": RapidConfig() if self.rapid else None}
 
     def describe(self) -> str:
         cams = "ideal cameras" if self.sensor == "ideal" else (
             f"{self.pixels} px sensors ({_SENSOR_WORDS[self.sensor]}, noise {self.noise_px:g} px)")
         return ", ".join([("neural gas" if self.input_map == "gas" else "Kohonen lattice"), cams,
-                          "fast re-learning" if self.relearn else "no fast re-learning"])
+                          "fast re-learning" if self.relearn else "no fast re-learning"]
+                         + (["rapid learning"] if self.rapid else []))
 
 
 def describe_config(config: Config) -> str:
@@ -126,7 +130,8 @@ def describe_config(config: Config) -> str:
     cams = "ideal cameras" if not sensors else "; ".join(
         f"{s.pixels} px sensors ({s.mode}, noise {s.noise_std:g} px)" for s in dict.fromkeys(sensors))
     return ", ".join([f"{config.n_nodes}-node " + ("neural gas" if config.input_map == "gas" else "Kohonen lattice"),
-                      cams, "fast re-learning" if config.relearn is not None else "no fast re-learning"])
+                      cams, "fast re-learning" if config.relearn is not None else "no fast re-learning"]
+                     + (["rapid learning"] if config.rapid is not None else []))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -139,6 +139,9 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                         "or exact, Gaussian noise NOISE pixels; e.g. 1024:centroid:0.3")
     x.add_argument("--relearn", action="store_true",
                    help="notice a sudden change from the cameras and re-learn fast (vmc.relearn)")
+    x.add_argument("--rapid", action="store_true",
+                   help="learn to reach in hundreds of movements: shorter schedules and a memory of the moves "
+                        "for the poses (vmc.rapid)")
     x.add_argument("--input-map", choices=("lattice", "gas"), default="lattice",
                    help="the book's Kohonen lattice (default) or a neural gas")
     x.add_argument("--nodes", type=_int_at_least(2), default=None, metavar="N",
@@ -227,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run each VARIANT (all seeds in lockstep) under the same protocol and change "
                                    "of the world; one CSV, one figure, a Markdown table with recovery steps.")
     v.add_argument("variants", nargs="+", metavar="VARIANT",
-                   help="book, relearn, gas[:N], lattice[:N], sensor:PX[:MODE[:NOISE]]; join parts with '+', "
+                   help="book, relearn, rapid, gas[:N], lattice[:N], sensor:PX[:MODE[:NOISE]]; join parts with '+', "
                         "e.g. relearn+sensor:1024")
     v.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
     v.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")

@@ -15,6 +15,7 @@ import numpy as np
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 from .neural_gas import GasConfig
+from .rapid import RapidConfig
 from .relearn import RelearnConfig
 from .sensors import SensorModel
 
@@ -252,6 +253,8 @@ class Config:
     sensors: tuple | None = None
     # Fast re-learning after a change noticed from the cameras (vmc.relearn); None: the book's rule.
     relearn: RelearnConfig | None = None
+    # Rapid learning: shorter schedules and a memory of the moves for the poses (vmc.rapid); None: the book's.
+    rapid: RapidConfig | None = None
     # Input map: "lattice" (the book's Kohonen lattice) or "gas" (neural gas, vmc.neural_gas; the
     # node count is that of lattice_shape, its geometry unused); `gas` its λ schedules.
     input_map: str = "lattice"
@@ -290,6 +293,8 @@ class Config:
             object.__setattr__(self, "sensors", None if sensors == (None, None) else sensors)
         if self.relearn is not None and not isinstance(self.relearn, RelearnConfig):
             raise ConfigError(f"relearn must be a RelearnConfig or None, got {self.relearn!r}")
+        if self.rapid is not None and not isinstance(self.rapid, RapidConfig):
+            raise ConfigError(f"rapid must be a RapidConfig or None, got {self.rapid!r}")
         if self.input_map not in INPUT_MAPS:
             raise ConfigError(f"unknown input_map {self.input_map!r}; choose one of {list(INPUT_MAPS)}")
         if not isinstance(self.gas, GasConfig):

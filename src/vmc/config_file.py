@@ -11,7 +11,7 @@ The file has up to six tables; every key is optional and defaults to the book's 
     [init]       kind ("workspace" | "book"), a_range, theta_low, theta_high
     [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
                  min_delta_v, seeds; for redundant arms null_space ("none" | "learned"),
-                 null_space_gain, midrange_gain
+                 null_space_gain, midrange_gain; rapid (true: vmc.rapid's shorter schedules and pose memory)
 
 A bad value raises `ConfigError` with one line naming the file, the field and the allowed range,
 e.g. `arm.toml: scene.camera1.focal_length must be > 0, got -0.05`. `load_config` also loads the
@@ -46,7 +46,7 @@ SCHEMA = {
     "lattice": {"shape"},
     "schedules": {"t_max", *SCHEDULE_NAMES},
     "init": {"kind", "a_range", "theta_low", "theta_high"},
-    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds"},
+    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds", "rapid"},
 }
 # Redundant arms (vmc.redundant), when this vmc has them: learning.null_space ("none" | "learned"),
 # null_space_gain and midrange_gain in [0, 1].
@@ -207,6 +207,10 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
             f.fail("learning.max_theta_step", "must be a number > 0 (radians) or false (unbounded), got true")
         else:
             changes["max_theta_step"] = f.number("learning.max_theta_step", value, low=0, low_open=True)
+    if "rapid" in learning:
+        from .rapid import RapidConfig
+
+        changes["rapid"] = RapidConfig() if f.flag("learning.rapid", learning["rapid"]) else None
     if "min_delta_v" in learning:
         changes["min_delta_v"] = f.number("learning.min_delta_v", learning["min_delta_v"], low=0, high=1)
     if "null_space" in learning:
@@ -425,6 +429,7 @@ def config_to_dict(config: Config) -> dict:
         "learning": {"metric": config.metric,
                      "max_theta_step": False if config.max_theta_step is None else config.max_theta_step,
                      "min_delta_v": config.min_delta_v, "seeds": list(config.seeds),
+                     **({"rapid": True} if config.rapid is not None else {}),
                      **{key: getattr(config, key) for key in _REDUNDANT}},
     }
 

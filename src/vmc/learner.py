@@ -19,6 +19,7 @@ import numpy as np
 from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from .neural_gas import NeuralGas
+from .rapid import PoseMemory
 from .relearn import ReLearner
 from .redundant import NullSpaceResolver, midrange
 from .world import World
@@ -142,8 +143,13 @@ class Learner:
         self.w, self.theta, self.A = self._initial_state(init_rngs)
         # Redundant arm (L > 3): the learned null-space corrections of vmc.redundant, if enabled.
         self.redundancy = None
+        # Rapid learning (vmc.rapid): shorter schedules and the pose memory, if configured.
+        self.rapid = None
+        if config.rapid is not None:
+            self.config = config.replace(schedules=config.rapid.schedules(config.schedules))
+            self.rapid = PoseMemory(config.rapid, self.K, self.N, self.L)
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.
-        self.gas = NeuralGas(config.gas, self.N, config.schedules.eps.t_max) if config.input_map == "gas" else None
+        self.gas = NeuralGas(config.gas, self.N, self.config.schedules.eps.t_max) if config.input_map == "gas" else None
         self.relearn = ReLearner(config.relearn, self.K, self.L) if config.relearn is not None else None
         if config.null_space == "learned" and self.L > len(config.lattice_shape):
             self.redundancy = NullSpaceResolver(
@@ -296,6 +302,9 @@ class Learner:
             # Beyond the book (vmc.relearn): watch the gross misses; after a change, pass the
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
+        if self.rapid is not None:
+            # Beyond the book (vmc.rapid): every node's θ_r learns from the moves seen near it.
+            self.rapid.after_step(self, move)
         self.t += 1
         self.last = move
 

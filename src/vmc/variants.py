@@ -1,7 +1,7 @@
 """Several variants side by side: the same protocol, a change of the world, recovery and final errors.
 
 A variant is a name and a `Config`; `parse_variant` builds one from a short token ("book",
-"relearn", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", combined with "+"). `run_variant`
+"relearn", "rapid", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", combined with "+"). `run_variant`
 learns all seeds of a variant in lockstep, makes a `Change` (lengthen the last segment, or shift
 a camera — the learner is never told), and measures the positioning error as SPEC.md §5 does,
 densely (every `dense_every` steps) for `dense_span` steps after the change, so recovery is seen.
@@ -25,6 +25,7 @@ from .config import Config, ConfigError
 from .evaluation import positioning_error
 from .experiments import Curve, ExperimentError
 from .learner import Learner
+from .rapid import RapidConfig
 from .relearn import RelearnConfig
 from .sensors import parse_sensor
 
@@ -92,7 +93,7 @@ def nodes_shape(nodes: int) -> tuple[int, int, int]:
 def parse_variant(token: str, base: Config) -> tuple[str, Config]:
     """A variant token -> (name, config). Parts joined by "+":
 
-    book (the default rule), relearn, gas[:N], lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]].
+    book (the default rule), relearn, rapid, gas[:N], lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]].
     """
     config = base
     for part in token.split("+"):
@@ -101,6 +102,8 @@ def parse_variant(token: str, base: Config) -> tuple[str, Config]:
             continue
         if head == "relearn":
             config = config.replace(relearn=RelearnConfig())
+        elif head == "rapid":
+            config = config.replace(rapid=RapidConfig())
         elif head == "gas":
             n = int(rest) if rest else config.n_nodes
             config = config.replace(input_map="gas", lattice_shape=(n, 1, 1))
@@ -114,7 +117,7 @@ def parse_variant(token: str, base: Config) -> tuple[str, Config]:
             sensor = parse_sensor(rest)
             config = config.replace(sensors=(sensor, sensor))
         else:
-            raise ConfigError(f"unknown variant part {head!r} in {token!r}; use book, relearn, gas[:N], "
+            raise ConfigError(f"unknown variant part {head!r} in {token!r}; use book, relearn, rapid, gas[:N], "
                               "lattice[:N], sensor:PIXELS[:MODE[:NOISE]] joined by '+'")
     return token, config
 
@@ -160,7 +163,8 @@ def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), 
             changed = True
             measure()
     curve = Curve(np.array(out_step), np.array(out_changed), np.array(out_err), tuple(config.seeds), at,
-                  time.perf_counter() - started, tuple(int(d) for d in learner.diverged_at))
+                  time.perf_counter() - started, tuple(int(d) for d in learner.diverged_at),
+                  config.workspace.length)
     alarms = [] if learner.relearn is None else [(config.seeds[k], t) for k, t in learner.relearn.alarms]
     return VariantResult(name, curve, change, alarms, config)
 
@@ -249,15 +253,16 @@ def table(results: Sequence[VariantResult], command: str = "", column: int = 1) 
     has_change = results and results[0].curve.extend_at is not None
     if has_change:
         at = results[0].curve.extend_at
-        lines.append(f"| variant | before (t={at}) | right after | t={at}+300 | steps to ≤1.5× before (median; "
-                     f"seeds ≤300) | final | alarms before / after the change |")
-        lines.append("|---|---|---|---|---|---|---|")
+        lines.append(f"| variant | movements to 1 % | movements to 0.3 % | before (t={at}) | right after | t={at}+300 | "
+                     f"steps to ≤1.5× before (median; seeds ≤300) | final | alarms before / after the change |")
+        lines.append("|---|---|---|---|---|---|---|---|---|")
     else:
-        lines.append("| variant | t=6000 | final | alarms |")
-        lines.append("|---|---|---|---|")
+        lines.append("| variant | movements to 1 % | movements to 0.3 % | t=6000 | final | alarms |")
+        lines.append("|---|---|---|---|---|---|")
     notes = []
     for r in results:
         K = len(r.curve.seeds)
+        reach = " | ".join(_movements_cell(r.curve, level, column) for level in (0.01, 0.003))
         div = [s for s, d in zip(r.curve.seeds, r.curve.diverged_at or ()) if d >= 0]
         if div:
             notes.append(f"{r.name}: seed(s) {div} diverged and stopped learning (medians include them)")
@@ -268,16 +273,42 @@ def table(results: Sequence[VariantResult], command: str = "", column: int = 1) 
             late = sum(1 for _, t in r.alarms if t >= r.curve.extend_at)
             alarm = "—" if r.config.relearn is None else f"{early} / {late}"
             win = "—" if np.all(np.isnan(rec.at_window)) else f"{np.nanmedian(rec.at_window):.5f}"
-            lines.append(f"| {r.name} | {np.median(rec.before):.5f} | {np.median(rec.after):.5f} | "
+            lines.append(f"| {r.name} | {reach} | {np.median(rec.before):.5f} | {np.median(rec.after):.5f} | "
                          f"{win} | {ms} ({rec.recovered()}/{K}) | "
                          f"{np.median(rec.final):.5f} | {alarm} |")
         else:
             at6000 = r.curve.at(6000)
             e6 = "—" if at6000 is None else f"{np.median(at6000[:, column]):.5f}"
             alarm = "—" if r.config.relearn is None else f"{len(r.alarms)}"
-            lines.append(f"| {r.name} | {e6} | {np.median(r.curve.errors[-1, :, column]):.5f} | {alarm} |")
+            lines.append(f"| {r.name} | {reach} | {e6} | {np.median(r.curve.errors[-1, :, column]):.5f} | {alarm} |")
     lines.extend(f"\n{note}" for note in notes)
     return "\n".join(lines)
+
+
+def movements_to(curve: Curve, level: float, column: int = 1) -> tuple[float, float]:
+    """Learning steps (movements) until the error after `column` corrections is first at or below
+    `level` × the work space's length, before any change: (median over seeds, last seed); NaN if
+    not within the evaluations (their spacing is the resolution)."""
+    limit = level * curve.workspace_length
+    keep = ~curve.extended
+    step, e = curve.step[keep], curve.errors[keep][:, :, column]
+
+    def first(ok):
+        hits = np.flatnonzero(ok)
+        return float(step[hits[0]]) if len(hits) else float("nan")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median = first(np.nanmedian(e, axis=1) <= limit)
+    seeds = [first(e[:, k] <= limit) for k in range(e.shape[1])]
+    return median, float("nan") if np.isnan(seeds).any() else max(seeds)
+
+
+def _movements_cell(curve: Curve, level: float, column: int) -> str:
+    median, last = movements_to(curve, level, column)
+    if np.isnan(median):
+        return "—"
+    return f"{median:.0f} (every seed: {'—' if np.isnan(last) else f'{last:.0f}'})"
 
 
 def plot_compare(results: Sequence[VariantResult], path: str, title: str | None = None, column: int = 1,
@@ -330,7 +361,7 @@ def plot_compare(results: Sequence[VariantResult], path: str, title: str | None 
 
 
 def apply_flags(config: Config, args) -> Config:
-    """Config with the beyond-the-book flags applied: --sensor, --relearn, --input-map, --nodes."""
+    """Config with the beyond-the-book flags applied: --sensor, --relearn, --rapid, --input-map, --nodes."""
     changes = {}
     sensor = getattr(args, "sensor", None)
     if sensor:
@@ -338,6 +369,8 @@ def apply_flags(config: Config, args) -> Config:
         changes["sensors"] = (model, model)
     if getattr(args, "relearn", False):
         changes["relearn"] = RelearnConfig()
+    if getattr(args, "rapid", False):
+        changes["rapid"] = RapidConfig()
     input_map = getattr(args, "input_map", None) or "lattice"
     nodes = getattr(args, "nodes", None)
     if input_map != "lattice":
@@ -363,7 +396,8 @@ def curve_with_change(config: Config, change: Change, args, progress=None) -> li
     """`vmc curve` with a camera shift: curve.csv (the `extended` column marks "after the change"),
     curve.png, the summary and the recovery; returns the files written."""
     result = run_variant(config, args.steps, change, args.eval_every, eval_targets=args.eval_targets,
-                         progress=progress, name="relearn" if config.relearn is not None else "book rule")
+                         progress=progress, name=" + ".join(n for n, on in (("relearn", config.relearn), ("rapid", config.rapid)) if on is not None)
+                         or "book rule")
     out = args.out
     csv_path = os.path.join(out, "curve.csv")
     result.curve.write_csv(csv_path)

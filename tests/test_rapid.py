@@ -1,0 +1,124 @@
+"""Rapid learning (vmc.rapid): knee schedules, the pose memory, and what real runs reach with it."""
+
+import numpy as np
+import pytest
+
+from vmc import Config, ConfigError, Learner, positioning_error
+from vmc.config import Schedules
+from vmc.config_file import config_from_dict, config_to_dict
+from vmc.persistence import load_learner, map_bytes
+from vmc.rapid import KneeSchedule, RapidConfig
+from vmc.relearn import RelearnConfig
+from vmc.variants import movements_to, parse_variant, run_variant, Change, table
+
+
+def test_knee_schedule_reaches_its_knee_then_the_book_final_at_t_max():
+    book = Schedules().sigma  # σ: 3 -> 0.1 over t_max 10 000
+    s = KneeSchedule.of(book, 700, 0.6)
+    assert s(0) == pytest.approx(3.0)
+    assert s(350) == pytest.approx(3.0 * (0.1 / 3.0) ** 0.3)
+    assert s(700) == pytest.approx(3.0 * (0.1 / 3.0) ** 0.6) == s(5000)  # held until the book catches up
+    assert s(6000) == pytest.approx(book(6000)) and s(8000) == pytest.approx(book(8000))
+    assert s(10_000) == pytest.approx(0.1) and s(50_000) == pytest.approx(0.1)
+    t = np.array([0.0, 350.0, 700.0, 20_000.0])
+    assert np.allclose(s(t), [s(float(x)) for x in t])
+    # knee_progress 1: the book's form with t_max = knee_t
+    book700 = KneeSchedule.of(Schedules().eps, 700, 1.0)
+    assert book700(350) == pytest.approx(Schedules().with_t_max(700).eps(350))
+
+
+def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
+    r = RapidConfig()
+    once = r.schedules(Schedules())
+    assert r.schedules(once) == once  # a saved learner's (already knee) schedules come back the same
+    learner = Learner(Config(rapid=r))
+    assert learner.config.schedules == once and learner.config.schedules.sigma_out(0) == 2.0
+    assert Config().rapid is None  # the book's rule stays the default
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"decay": 0}, "rapid decay must be > 0"),
+    ({"decay": 1.5}, "rapid decay must be <= 1"),
+    ({"radius": -1}, "rapid radius must be > 0"),
+    ({"prior": float("nan")}, "rapid prior must be a finite number"),
+    ({"spacing_every": 2.5}, "rapid spacing_every must be a whole number"),
+    ({"input_knee": 0}, "rapid input_knee must be > 0"),
+    ({"output_progress": 0}, "rapid output_progress must be > 0"),
+    ({"memory": "yes"}, "rapid memory must be True or False"),
+])
+def test_bad_rapid_values_are_refused_in_one_line(changes, message):
+    with pytest.raises(ConfigError, match=message) as e:
+        RapidConfig(**changes)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="rapid must be a RapidConfig"):
+        Config(rapid=True)
+
+
+def test_memory_pulls_poses_from_the_moves_only_and_skips_unseen_ones():
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1)))
+    learner.step(5)
+    assert (learner.rapid.weight > 0).any() and np.isfinite(learner.rapid.poses).all()
+    weight = learner.rapid.weight.copy()
+    # A move the cameras did not see teaches nothing: feed a step whose moves are unseen.
+    move = learner.last
+    move.v_gross[:] = np.nan
+    move.v_final[:] = np.nan
+    learner.rapid.after_step(learner, move)
+    assert np.allclose(learner.rapid.weight, weight * learner.rapid.config.decay)
+    assert np.isfinite(learner.theta).all()
+
+
+def test_memory_is_emptied_at_an_alarm_of_fast_relearning():
+    learner = Learner(Config(rapid=RapidConfig(), relearn=RelearnConfig(warmup=0, window=5, reference=20, factor=1.5),
+                             seeds=(0,)))
+    learner.step(60)
+    learner.extend_last_segment(0.15)
+    learner.step(15)
+    assert learner.relearn.alarms, "the large extension should raise an alarm"
+    assert learner.rapid.cleared and learner.rapid.cleared[0][1] == learner.relearn.alarms[0][1]
+
+
+def test_rapid_learner_saves_and_loads_bit_for_bit():
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1)))
+    learner.step(30)
+    copy = load_learner("copy", map_bytes(learner))
+    assert copy.rapid is not None and copy.config.schedules == learner.config.schedules
+    assert np.array_equal(copy.rapid.poses, learner.rapid.poses)
+    learner.step(20)
+    copy.step(20)
+    assert np.array_equal(copy.theta, learner.theta) and np.array_equal(copy.A, learner.A)
+
+
+def test_config_file_key_and_variant_token():
+    data = config_to_dict(Config(rapid=RapidConfig()))
+    assert data["learning"]["rapid"] is True
+    assert config_from_dict(data).rapid == RapidConfig()
+    assert "rapid" not in config_to_dict(Config())["learning"]
+    with pytest.raises(ConfigError, match="learning.rapid must be true or false"):
+        config_from_dict({"learning": {"rapid": 1}})
+    name, config = parse_variant("rapid+relearn", Config())
+    assert config.rapid == RapidConfig() and config.relearn == RelearnConfig()
+
+
+def test_rapid_reaches_one_percent_in_hundreds_of_movements():
+    """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
+
+    Measured: median 0.0144 (every seed below 0.03) after 300 steps, where the book's rule is at
+    0.047; the margins leave room for the spread of 1000 evaluation targets."""
+    learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
+    learner.step(300)
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert np.median(e) < 0.02 and e.max() < 0.04
+    assert not learner.diverged.any()
+
+
+def test_compare_table_counts_movements_to_one_and_a_third_percent():
+    config = Config(rapid=RapidConfig(), seeds=(0, 1))
+    result = run_variant(config, steps=400, change=Change("none"), eval_every=50, eval_targets=300, name="rapid")
+    median, last = movements_to(result.curve, 0.05)  # 5 %: within 400 steps for every seed
+    assert 0 < median <= last <= 400
+    assert np.isnan(movements_to(result.curve, 0.0001)[0])
+    text = table([result])
+    header, _, row = text.split("\n")[:3]
+    assert "| movements to 1 % | movements to 0.3 % |" in header
+    assert row.startswith("| rapid | ")
