@@ -252,17 +252,19 @@ def test_options_shape_the_next_network(app):
         panel.pixels.value = 256
         panel.noise.value = 0.5
         panel.relearn.value = True
+        panel.rapid.value = True
         panel.input_map.value = "neural gas"
         assert panel.error == "" and session.learner.config.input_map == "lattice"  # at Reset only
         click(panel.reset_button)
         config = session.learner.config
-        assert config.input_map == "gas" and config.relearn is not None
+        assert config.input_map == "gas" and config.relearn is not None and config.rapid is not None
+        assert session.learner.rapid is not None
         assert config.sensors[0].pixels == 256 and config.sensors[1].noise_std == 0.5
         assert session.learner.world.sensors is not None
         session.step(20)
         app.push()
         assert len(app.scene.views.edges) == 0  # a neural gas has no lattice edges to draw
-        assert "neural gas" in panel.options_text.content
+        assert "neural gas" in panel.options_text.content and "rapid learning" in panel.options_text.content
         for handle, value in ((panel.pixels, -5), (panel.pixels, 1), (panel.noise, -1.0), (panel.noise, math.nan)):
             options = session.snapshot().options
             handle.value = value
@@ -272,6 +274,7 @@ def test_options_shape_the_next_network(app):
     finally:
         panel.sensor.value = "ideal (no pixels)"
         panel.relearn.value = False
+        panel.rapid.value = False
         panel.input_map.value = "Kohonen lattice (book)"
         click(panel.reset_button)
     assert session.learner.config.sensors is None and session.learner.config.input_map == "lattice"
@@ -282,9 +285,9 @@ def test_the_options_of_a_configuration_are_the_ones_it_was_built_with(kind):
     """What a loaded map shows in the panel, and what Reset then builds: every sensor kind."""
     from vmc import Config
 
-    options = Options(sensor=kind, pixels=300, noise_px=0.2, relearn=True, input_map="gas")
+    options = Options(sensor=kind, pixels=300, noise_px=0.2, relearn=True, input_map="gas", rapid=True)
     config = Config(lattice_shape=(3, 4, 2)).replace(**options.changes())
-    expected = options if kind != "ideal" else Options(relearn=True, input_map="gas")
+    expected = options if kind != "ideal" else Options(relearn=True, input_map="gas", rapid=True)
     assert Options.of(config) == expected
     assert (config.sensors is None) == (kind == "ideal")
     if kind != "ideal":
