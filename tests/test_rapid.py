@@ -122,3 +122,17 @@ def test_compare_table_counts_movements_to_one_and_a_third_percent():
     header, _, row = text.split("\n")[:3]
     assert "| movements to 1 % | movements to 0.3 % |" in header
     assert row.startswith("| rapid | ")
+
+
+def test_command_line_flag_and_compare_columns(tmp_path, capsys):
+    from vmc.cli import build_parser, config_from_args, main
+
+    args = build_parser().parse_args(["curve", "--out", str(tmp_path), "--rapid"])
+    assert config_from_args(args, (0,)).rapid == RapidConfig()
+    assert config_from_args(build_parser().parse_args(["curve", "--out", str(tmp_path)]), (0,)).rapid is None
+    code = main(["compare", "book", "rapid", "--out", str(tmp_path / "cmp"), "--seeds", "1", "--steps", "100",
+                 "--change", "none", "--eval-targets", "30", "--lattice", "3x4x2", "--eval-every", "50",
+                 "--no-plot", "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "movements to 1 %" in out and "| rapid |" in out
