@@ -112,6 +112,17 @@ def test_rapid_reaches_one_percent_in_hundreds_of_movements():
     assert not learner.diverged.any()
 
 
+@pytest.mark.slow
+def test_rapid_is_below_half_a_percent_after_a_thousand_movements():
+    """Measured (8 seeds, 1000 targets): median 0.0027, worst seed 0.0043 after 1000 steps, where the
+    book's rule is at 0.020 (and first below 1 % after 2200 steps)."""
+    learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
+    learner.step(1000)
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert np.median(e) < 0.0035 and e.max() < 0.006
+    assert not learner.diverged.any()
+
+
 def test_compare_table_counts_movements_to_one_and_a_third_percent():
     config = Config(rapid=RapidConfig(), seeds=(0, 1))
     result = run_variant(config, steps=400, change=Change("none"), eval_every=50, eval_targets=300, name="rapid")
