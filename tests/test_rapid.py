@@ -147,3 +147,13 @@ def test_command_line_flag_and_compare_columns(tmp_path, capsys):
     assert code == 0
     out = capsys.readouterr().out
     assert "movements to 1 %" in out and "| rapid |" in out
+
+
+def test_a_diverged_network_keeps_its_poses():
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1)))
+    learner.step(3)
+    learner.diverged_at[1] = learner.t  # as the learner's guard marks it
+    learner.A[1] = np.nan  # its estimates exploded
+    frozen = learner.theta[1].copy()
+    learner.step(2)
+    assert np.array_equal(learner.theta[1], frozen) and np.isfinite(learner.theta[0]).all()

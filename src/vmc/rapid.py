@@ -207,5 +207,6 @@ class PoseMemory:
             self.images += g[..., None] * v0[:, None, :]
         S = np.maximum(self.weight, 1e-300)[..., None]
         pose = self.poses / S + (learner.A @ (w - self.images / S)[..., None])[..., 0]
-        pull = (self.weight / (self.weight + c.prior))[..., None] * active[:, None, None]
-        learner.theta += pull * (pose - learner.theta)
+        pull = (self.weight / (self.weight + c.prior))[..., None]
+        # A diverged network's state stays as it was (its A_r may be non-finite: no 0 × NaN here).
+        learner.theta += np.where(active[:, None, None], pull * (pose - learner.theta), 0.0)
