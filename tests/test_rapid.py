@@ -100,10 +100,10 @@ def test_config_file_key_and_variant_token():
     assert config.rapid == RapidConfig() and config.relearn == RelearnConfig()
 
 
-def test_rapid_reaches_one_percent_in_hundreds_of_movements():
+def test_rapid_is_below_two_percent_after_300_movements():
     """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
 
-    Measured: median 0.0144 (every seed below 0.03) after 300 steps, where the book's rule is at
+    Measured: median 0.0144-0.016 (every seed below 0.023) after 300 steps, where the book's rule is at
     0.047; the margins leave room for the spread of 1000 evaluation targets."""
     learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
     learner.step(300)
