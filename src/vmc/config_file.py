@@ -11,7 +11,8 @@ The file has up to nine tables; every key is optional and defaults to the book's
     [init]       kind ("workspace" | "book"), a_range, theta_low, theta_high
     [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
                  min_delta_v, seeds, input_map ("lattice" | "gas"); for redundant arms null_space
-                 ("none" | "learned"), null_space_gain, midrange_gain, null_space_explore
+                 ("none" | "learned"), null_space_gain, midrange_gain, null_space_explore;
+                 rapid (true: vmc.rapid's shorter schedules and pose memory)
     [sensors]    camera1 / camera2 = {pixels, mode, noise_std, centroid_precision, half_width, margin}
                  (vmc.sensors.SensorModel; a camera left out is an ideal pinhole)
     [relearn]    enabled (default true once the table is there) and any RelearnConfig field
@@ -57,7 +58,7 @@ SCHEMA = {
     "lattice": {"shape"},
     "schedules": {"t_max", *SCHEDULE_NAMES},
     "init": {"kind", "a_range", "theta_low", "theta_high"},
-    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds", "input_map", "null_space_explore"},
+    "learning": {"metric", "max_theta_step", "min_delta_v", "seeds", "input_map", "null_space_explore", "rapid"},
     # Beyond the book (docs/beyond-the-book.md): real sensors, fast re-learning, the neural gas.
     "sensors": {"camera1", "camera2"},
     "relearn": {"enabled", *(f.name for f in dataclasses.fields(RelearnConfig))},
@@ -241,6 +242,10 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
             f.fail("learning.max_theta_step", "must be a number > 0 (radians) or false (unbounded), got true")
         else:
             changes["max_theta_step"] = f.number("learning.max_theta_step", value, low=0, low_open=True)
+    if "rapid" in learning:
+        from .rapid import RapidConfig
+
+        changes["rapid"] = RapidConfig() if f.flag("learning.rapid", learning["rapid"]) else None
     if "min_delta_v" in learning:
         changes["min_delta_v"] = f.number("learning.min_delta_v", learning["min_delta_v"], low=0, high=1)
     if "input_map" in learning:
@@ -501,6 +506,7 @@ def config_to_dict(config: Config) -> dict:
                      "max_theta_step": False if config.max_theta_step is None else config.max_theta_step,
                      "min_delta_v": config.min_delta_v, "seeds": list(config.seeds),
                      "input_map": config.input_map, "null_space_explore": config.null_space_explore,
+                     **({"rapid": True} if config.rapid is not None else {}),
                      **{key: getattr(config, key) for key in _REDUNDANT}},
         **({} if config.sensors is None else {"sensors": {
             f"camera{i + 1}": _fields_of(s) for i, s in enumerate(config.sensors) if s is not None}}),

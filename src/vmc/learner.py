@@ -20,6 +20,7 @@ import numpy as np
 from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from .neural_gas import NeuralGas
+from .rapid import PoseMemory
 from .relearn import ReLearner
 from .threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
@@ -167,8 +168,13 @@ class Learner:
                 np.zeros((self.K, self.N, self.L, 4))
         # Redundant arm (L > 3): the learned null-space corrections of vmc.redundant, if enabled.
         self.redundancy = None
+        # Rapid learning (vmc.rapid): shorter schedules and the pose memory, if configured.
+        self.rapid = None
+        if config.rapid is not None:
+            self.config = config.replace(schedules=config.rapid.schedules(config.schedules))
+            self.rapid = PoseMemory(config.rapid, self.K, self.N, self.L)
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.
-        self.gas = NeuralGas(config.gas, self.N, config.schedules.eps.t_max) if config.input_map == "gas" else None
+        self.gas = NeuralGas(config.gas, self.N, self.config.schedules.eps.t_max) if config.input_map == "gas" else None
         self.relearn = ReLearner(config.relearn, self.K, self.L) if config.relearn is not None else None
         if config.null_space == "learned" and self.L > len(config.lattice_shape):
             self.redundancy = NullSpaceResolver(
@@ -278,6 +284,8 @@ class Learner:
             return "the neural-gas input map is not compiled"
         if self.relearn is not None:
             return "fast re-learning is not compiled"
+        if self.rapid is not None:
+            return "rapid learning is not compiled"
         if not all(type(g) is np.random.Generator for g in self.train_rngs):
             return "the training targets come from custom generators"
         if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)):
@@ -367,6 +375,9 @@ class Learner:
             # Beyond the book (vmc.relearn): watch the gross misses; after a change, pass the
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
+        if self.rapid is not None:
+            # Beyond the book (vmc.rapid): every node's θ_r learns from the moves seen near it.
+            self.rapid.after_step(self, move)
         self.t += 1
         self.last = move
 
