@@ -232,7 +232,7 @@ class Panel:
     def _camera_controls(self, gui) -> None:
         s = self.session
         shift, turn = NUDGE_START
-        with gui.add_folder("Nudge camera 2", expand_by_default=False):
+        with gui.add_folder("Nudge camera 2"):
             self.nudge_shift = self._control(gui.add_vector3(
                 "Move dx, dy, dz", shift, step=0.005, hint="How far a nudge moves camera 2, in length units."))
             self.nudge_turn = self._control(gui.add_vector2(
@@ -286,7 +286,7 @@ class Panel:
         self.map_list = c(gui.add_dropdown("Saved maps", names or (NO_MAPS,),
                                            hint="The maps in the maps folder: picking one fills in its name."))
         self._on_click(self.save_button, lambda _: self.save_map(self.map_name.value))
-        self._on_click(self.load_button, lambda _: self._renew(self.load_map, self.map_name.value))
+        self._on_click(self.load_button, lambda _: (self.stop_reaching(), self.load_map(self.map_name.value)))
         self._on_update(self.map_list, lambda e: self._pick_map(e.target.value))
 
     def _schedule_controls(self, gui) -> None:

@@ -3,6 +3,10 @@
 Each camera is a frustum at its true pose, labelled, whose image plane shows that camera's view
 of the lattice (`views.py`), scaled up so that it is legible: every drawn point lies on the ray
 from the camera's aperture through its image point, at the depth of the frustum's image plane.
+The image planes are faintly tinted glass, so they never hide the work space, the arm or the
+target behind them. A nudged camera leaves a faint frustum where it was; a reach has a label
+beside its target (winner node, distance left, inside or outside the work space).
+`framing` chooses the viewpoint that shows the whole scene and both image planes at an angle.
 All updates go through `Scene.update(snapshot, ...)`, called from the one push loop.
 """
 
@@ -22,6 +26,11 @@ from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
 PLANE_HALF_WIDTH = 0.2  # world size of a drawn image plane (half its width), for legibility
 NODE_SIZE = 0.0045  # world size of a lattice node on an image plane
 CAMERA_COLORS = ((200, 60, 60), (60, 120, 200))
+GHOST_COLOR = (175, 175, 175)  # a nudged camera's old pose
+PLANE_TINT, PLANE_OPACITY = (235, 238, 245), 0.35  # the image planes: see-through, still a backdrop
+# The default view looks into the corner formed by the two cameras' image planes (they face -x
+# and -y in the book's scene), from the work space's side and above: both views at about 50°.
+VIEW_DIRECTION = np.array([-0.62, -0.58, 0.53])  # from the scene's centre toward the eye
 
 
 def box_edges(low, high) -> np.ndarray:
@@ -44,6 +53,13 @@ class CameraPlane:
         # viser sizes a frustum by volume: depth = scale * cbrt(3 / (tan_x * tan_y)).
         tx, ty = self.frame.half_width / self.frame.focal_length, self.frame.half_height / self.frame.focal_length
         return self.depth * float(np.cbrt(tx * ty / 3.0))
+
+    def corners(self) -> np.ndarray:
+        """The image plane's four corners (4, 3), camera-local, at the frustum's depth."""
+        k = self.depth / self.frame.focal_length
+        hx, hy = self.frame.half_width * k, self.frame.half_height * k
+        return np.array([[-hx, -hy, self.depth], [hx, -hy, self.depth], [hx, hy, self.depth],
+                         [-hx, hy, self.depth]], np.float32)
 
     def lift(self, uv: np.ndarray) -> np.ndarray:
         """Image points (..., 2) -> camera-local (OpenCV: x right, y down) points (..., 3), just beyond the plane."""
@@ -85,7 +101,10 @@ class Scene:
                                                     thickness=1.5, thickness_units="screen", visible=False)
         self.path = scene.add_line_segments("/path/reached", np.zeros((1, 2, 3), np.float32), (150, 40, 170),
                                             thickness=3.0, thickness_units="screen", visible=False)
+        self.reach_label = scene.add_label("/reach_label", "", position=(0.0, 0.0, 0.0), visible=False,
+                                           font_screen_scale=0.85, anchor="bottom-left")
         self.world_key = None
+        self.home_cameras = world.cameras  # where the cameras were before any nudge
         self._setup(world.cameras, workspace, lattice_shape, input_map)
         self._add_cameras(world.cameras)
 
@@ -109,17 +128,47 @@ class Scene:
             frustum.wxyz, frustum.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
             handles[0].point_size = NODE_SIZE * self.scale
             handles[1].point_size = 2.5 * NODE_SIZE * self.scale
+        for backdrop, plane in zip(self.backdrops, self.planes):
+            backdrop.vertices = plane.corners()
+        self._show_ghosts(cameras)
+
+    def _show_ghosts(self, cameras) -> None:
+        """A faint frustum at each camera's pose before it was nudged (none while it is home)."""
+        for ghost, home, now, plane in zip(self.ghosts, self.home_cameras.cameras, cameras.cameras, self.planes):
+            moved = home != now
+            ghost.visible = moved
+            if moved:
+                T = home.T_world_camera_opencv
+                ghost.fov, ghost.aspect, ghost.scale = plane.frame.fov, plane.frame.aspect, plane.frustum_scale
+                ghost.wxyz, ghost.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of everything drawn: the work space, the cameras and their image planes."""
+        points = [np.asarray(self.world_key[1].low, float), np.asarray(self.world_key[1].high, float),
+                  np.zeros(3)]  # the arm's base
+        for cam, plane in zip(self.world_key[0].cameras, self.planes):
+            T = cam.T_world_camera_opencv
+            points += list(plane.corners() @ T[:3, :3].T + T[:3, 3]) + [T[:3, 3]]
+        points = np.array(points)
+        return points.min(axis=0), points.max(axis=0)
 
     def _add_cameras(self, cameras) -> None:
         self.frustums, self.segments, self.nodes, self.highlights = [], [], [], []
-        background = np.full((8, 8, 3), 252, np.uint8)
+        self.backdrops, self.ghosts = [], []
         for i, (cam, plane) in enumerate(zip(cameras.cameras, self.planes)):
             T = cam.T_world_camera_opencv
             name = f"/camera{i + 1}"
+            self.ghosts.append(self.server.scene.add_camera_frustum(
+                f"/camera{i + 1}_before", fov=plane.frame.fov, aspect=plane.frame.aspect, scale=plane.frustum_scale,
+                thickness=1.0, thickness_units="screen", color=GHOST_COLOR, visible=False,
+                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3], cast_shadow=False, receive_shadow=False))
             self.frustums.append(self.server.scene.add_camera_frustum(
                 name, fov=plane.frame.fov, aspect=plane.frame.aspect, scale=plane.frustum_scale,
-                thickness=2.0, thickness_units="screen", color=CAMERA_COLORS[i], image=background,
-                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3]))
+                thickness=2.0, thickness_units="screen", color=CAMERA_COLORS[i],
+                wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3], cast_shadow=False, receive_shadow=False))
+            self.backdrops.append(self.server.scene.add_mesh_simple(
+                f"{name}/backdrop", plane.corners(), np.array([[0, 1, 2], [0, 2, 3]]), color=PLANE_TINT,
+                opacity=PLANE_OPACITY, side="double", cast_shadow=False, receive_shadow=False, flat_shading=True))
             self.server.scene.add_label(f"{name}/label", f"camera {i + 1}", position=(0.0, 0.0, 0.0),
                                         font_screen_scale=0.9)
             self.segments.append(self.server.scene.add_line_segments(
@@ -158,6 +207,8 @@ class Scene:
         key = (snap.cameras, snap.workspace, tuple(snap.lattice_shape), snap.input_map)
         if key == self.world_key:
             return False
+        if not snap.cameras_moved:
+            self.home_cameras = snap.cameras  # another world, or the cameras put back
         self.set_world(*key)
         return True
 
@@ -181,6 +232,11 @@ class Scene:
             if ok:
                 handle.points = np.stack([points[:-1], points[1:]], 1).astype(np.float32)
         shown = snap.target is not None
+        reach = snap.reach
+        self.reach_label.visible = reach is not None
+        if reach is not None:
+            self.reach_label.text = reach_label(reach)
+            self.reach_label.position = tuple(float(v) for v in reach.target + 0.02 * self.scale)
         for handle, point in ((self.target, snap.target), (self.gross, snap.gross), (self.final, snap.final)):
             ok = point is not None and np.all(np.isfinite(point))
             handle.visible = bool(ok)
@@ -205,3 +261,22 @@ class Scene:
             if keep.any():
                 handle.points = plane.lift(drawing.dots[keep])
                 handle.colors = np.ascontiguousarray(drawing.dot_colors[keep])
+
+
+def reach_label(reach) -> str:
+    """The label beside a reached-for target: the winner node and the distance left."""
+    where = "" if reach.inside_workspace else " · outside the work space"
+    return f"winner {reach.winner} · {reach.errors[-1]:.4f} left{where}"
+
+
+def framing(low, high, aspect: float, fov: float) -> tuple[np.ndarray, np.ndarray]:
+    """(eye, look_at) that show every point of the box [low, high] in a view of vertical angle
+    `fov` (radians) and width/height `aspect`, seen along VIEW_DIRECTION: the box's bounding
+    sphere fits the narrower of the two angles (a tall window gets a farther eye)."""
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low)) / 2
+    half = min(fov / 2, float(np.arctan(np.tan(fov / 2) * aspect)))
+    # The sphere is a generous bound for a box seen from a corner: 0.95 of it still frames the box.
+    distance = 0.95 * radius / np.sin(half)
+    direction = VIEW_DIRECTION / np.linalg.norm(VIEW_DIRECTION)
+    return centre + distance * direction, centre

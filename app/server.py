@@ -17,7 +17,7 @@ import numpy as np
 import viser
 
 from .panel import Panel
-from .scene import Scene
+from .scene import Scene, framing
 from .session import Session
 
 
@@ -46,13 +46,9 @@ class App:
             self.server.scene.configure_environment_map(None)
         lrn = self.session.learner
         ws = lrn.config.workspace
-        # The book's view of the book's box; another box is seen the same way, scaled to its size.
-        centre, scale = (np.asarray(ws.low) + ws.high) / 2, ws.length / 0.7
-        book_centre = np.array([0.3, 0.0, 0.115])
-        self.server.initial_camera.position = tuple(centre + scale * (np.array([1.05, -0.85, 0.62]) - book_centre))
-        self.server.initial_camera.look_at = tuple(centre + scale * (np.array([0.32, 0.08, 0.1]) - book_centre))
-        self.server.initial_camera.up = (0.0, 0.0, 1.0)
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
+        self._frame_view(self.server.initial_camera, aspect=1.2)
+        self.server.on_client_connect(self._greet)
         self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only,
                            shadows=shadows)
         self.push_hz = push_hz
@@ -65,6 +61,37 @@ class App:
         self._thread.start()
         if run:
             self.session.run()
+
+    def _frame_view(self, camera, aspect: float) -> None:
+        """Point a camera (the initial one, or a client's) at the whole scene for a window of `aspect`."""
+        eye, centre = framing(*self.scene.bounds(), aspect=aspect, fov=camera.fov)
+        camera.up = (0.0, 0.0, 1.0)
+        camera.position, camera.look_at = tuple(eye), tuple(centre)
+
+    def _greet(self, client) -> None:
+        """A new page: a loading notice until it answers, and the whole scene framed for its window."""
+        notice = client.add_notification("Loading the 3-D scene…", "The page may not answer clicks until this "
+                                         "note goes.", loading=True, with_close_button=False)
+        threading.Thread(target=self._when_ready, args=(client, notice), daemon=True).start()
+
+    def _when_ready(self, client, notice, timeout: float = 60.0) -> None:
+        """Wait for the page's first camera report (sent once its 3-D view is up), then frame the
+        scene for that window's shape and take the loading notice away."""
+        def height() -> int:
+            try:
+                return client.camera.image_height
+            except AssertionError:  # viser: no camera report yet
+                return 0
+
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not self._stop.is_set() and height() == 0:
+            time.sleep(0.1)
+        try:
+            if height() > 0:
+                self._frame_view(client.camera, client.camera.aspect)
+            notice.remove()
+        except Exception:  # the page has gone meanwhile
+            pass
 
     @property
     def port(self) -> int:

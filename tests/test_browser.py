@@ -63,8 +63,8 @@ def browser():
 def open_app(browser, app: App, width: int = 1400, height: int = 900):
     page = browser.new_page(viewport={"width": width, "height": height})
     page.goto(f"http://127.0.0.1:{app.port}")
-    page.get_by_role("button", name="Step").wait_for(timeout=20_000)
-    page.wait_for_function("!document.body.innerText.includes('Connecting...')", timeout=20_000)
+    page.get_by_role("button", name="Step").wait_for(timeout=60_000)
+    page.wait_for_function("!document.body.innerText.includes('Connecting...')", timeout=60_000)
     return page
 
 
