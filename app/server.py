@@ -48,6 +48,7 @@ class App:
         ws = lrn.config.workspace
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
         self._frame_view(self.server.initial_camera, aspect=1.2)
+        self.ready_clients: set[int] = set()  # pages whose loading notice has gone
         self.server.on_client_connect(self._greet)
         self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only,
                            shadows=shadows)
@@ -75,20 +76,31 @@ class App:
         threading.Thread(target=self._when_ready, args=(client, notice), daemon=True).start()
 
     def _when_ready(self, client, notice, timeout: float = 60.0) -> None:
-        """Wait for the page's first camera report (sent once its 3-D view is up), then frame the
-        scene for that window's shape and take the loading notice away."""
-        def height() -> int:
+        """Wait for the page's first camera report (sent once its 3-D view is up), frame the scene
+        for that window's shape, then wait for the page to report the framed view back: a page
+        still busy loading (software WebGL, the environment map) answers only when it is done.
+        Then take the loading notice away."""
+        def report() -> float:
             try:
-                return client.camera.image_height
+                return client.camera.update_timestamp if client.camera.image_height > 0 else 0.0
             except AssertionError:  # viser: no camera report yet
-                return 0
+                return 0.0
 
         end = time.monotonic() + timeout
-        while time.monotonic() < end and not self._stop.is_set() and height() == 0:
-            time.sleep(0.1)
+
+        def wait(condition) -> bool:
+            while time.monotonic() < end and not self._stop.is_set():
+                if condition():
+                    return True
+                time.sleep(0.05)
+            return False
+
         try:
-            if height() > 0:
+            if wait(lambda: report() > 0):
                 self._frame_view(client.camera, client.camera.aspect)
+                sent = time.time()
+                wait(lambda: report() > sent)
+            self.ready_clients.add(client.client_id)
             notice.remove()
         except Exception:  # the page has gone meanwhile
             pass

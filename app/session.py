@@ -47,6 +47,7 @@ INPUT_MAPS = ("lattice", "gas")
 NUDGE_MAX_DEG = 30.0  # one nudge turns a camera by at most this much
 BOOK_EXTEND_AT, BOOK_END = 7000, 10_000
 SCHEDULE_FIELDS = ("eps", "eps_out", "sigma", "sigma_out")
+RATE_SECONDS = 1.5  # the steps/s readout averages over this long
 EVAL_PERIOD = 0.2  # s: at most this often an evaluation for the live plot while running fast
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
 
@@ -257,6 +258,8 @@ class Session:
 
     def run(self) -> None:
         with self._lock:
+            if not self._running:
+                self._done.clear()  # the rate of this run, not one averaged over the pause before it
             self._running = True
             self._message = ""
         self._wake.set()
@@ -647,7 +650,9 @@ class Session:
     def _rate(self) -> float:
         if not self._running or len(self._done) < 2:
             return 0.0
-        (t0, n0), (t1, n1) = self._done[0], self._done[-1]
+        t1, n1 = self._done[-1]
+        # Over the last RATE_SECONDS: a readout that follows a change of speed within a second or two.
+        t0, n0 = next((t, n) for t, n in self._done if t >= t1 - RATE_SECONDS)
         if time.perf_counter() - t1 > 1.0 or t1 <= t0:
             return 0.0
         return (n1 - n0) / (t1 - t0)
