@@ -16,6 +16,8 @@ import os
 import sys
 from pathlib import Path
 
+from vmc.checks import first_line
+
 from .session import ROBOTS, SEED_MAX
 
 PROG = "python -m app"
@@ -97,14 +99,16 @@ def custom_robot(args) -> tuple[str, object] | None:
 
 def main(argv=None) -> None:
     """Start the visualiser and serve until Ctrl-C."""
+    from vmc.threads import one_blas_thread
+
     from .server import serve
 
+    one_blas_thread()  # the learner's small matrices: extra BLAS threads only cost
     args = parse_args(argv)
     try:
         custom = custom_robot(args)
     except (ValueError, OSError) as exc:  # ConfigError and RobotModelError are ValueErrors
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"{PROG}: error: {text}", file=sys.stderr)
+        print(f"{PROG}: error: {first_line(exc)}", file=sys.stderr)
         raise SystemExit(2) from None
     robots = dict([custom]) if custom else None
     robot = args.robot or (custom[0] if custom else "arm3")

@@ -16,6 +16,8 @@ import time
 import numpy as np
 import viser
 
+from vmc.config import BOOK_LENGTH
+
 from .panel import Panel
 from .scene import Scene, framing
 from .session import Session

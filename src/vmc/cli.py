@@ -13,14 +13,17 @@ import os
 import sys
 import time
 
+from .checks import first_line
+from .schedules import SCHEDULE_NAMES
+
 EXIT_USAGE = 2
 
-SCHEDULE_FLAGS = (
-    ("eps", "ε, step size of w (input map)"),
-    ("eps_out", "ε', step size of θ and A (output maps)"),
-    ("sigma", "σ, neighbourhood width for w"),
-    ("sigma_out", "σ', neighbourhood width for θ and A (0 and 0: no cooperation)"),
-)
+SCHEDULE_HELP = {
+    "eps": "ε, step size of w (input map)",
+    "eps_out": "ε', step size of θ and A (output maps)",
+    "sigma": "σ, neighbourhood width for w",
+    "sigma_out": "σ', neighbourhood width for θ and A (0 and 0: no cooperation)",
+}
 
 
 class UsageError(Exception):
@@ -127,8 +130,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     r.add_argument("--book", action="store_true",
                    help="the literal rules of the text: --init book --metric euclidean --max-theta-step 0 "
                         "--null-space none")
-    s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), SPEC.md §4")
-    for name, what in SCHEDULE_FLAGS:
+    s = p.add_argument_group("schedules x(t) = x_i (x_f / x_i)^(t / t_max), docs/model.md §4")
+    for name, what in ((n, SCHEDULE_HELP[n]) for n in SCHEDULE_NAMES):
         flag = name.replace("_", "-")
         s.add_argument(f"--{flag}-initial", type=_float, default=None, metavar="X", help=f"{what}: initial value")
         s.add_argument(f"--{flag}-final", type=_float, default=None, metavar="X", help=f"{what}: final value")
@@ -152,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("curve", help="learning curve of the positioning error (Fig. 11.7): curve.csv, curve.png",
                        description="Learn with several seeds in lockstep; every --eval-every steps measure the "
-                                   "mean positioning error on fresh targets with learning off (SPEC.md §5).")
+                                   "mean positioning error on fresh targets with learning off (docs/model.md §5).")
     c.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
     c.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")
     c.add_argument("--seed-base", type=_int_at_least(0), default=0, metavar="S",
@@ -261,7 +264,7 @@ def config_from_args(args, seeds: tuple[int, ...]):
     from .config import Config, InitConfig, Schedules
 
     values = {}
-    for name, _ in SCHEDULE_FLAGS:
+    for name in SCHEDULE_NAMES:
         for end in ("initial", "final"):
             value = getattr(args, f"{name}_{end}")
             if value is not None:
@@ -356,6 +359,14 @@ def _out_dir(path: str) -> str:
 # --- the commands ----------------------------------------------------------------------------------
 
 
+def _pictures_possible(args) -> None:
+    """Name a missing matplotlib before any training starts, not after it."""
+    import importlib.util
+
+    if not getattr(args, "no_plot", False) and importlib.util.find_spec("matplotlib") is None:
+        raise UsageError("pictures need matplotlib: pip install matplotlib (or pass --no-plot)")
+
+
 def cmd_curve(args) -> int:
     from .experiments import run_curve
     from .learner import Learner
@@ -370,6 +381,7 @@ def cmd_curve(args) -> int:
         raise UsageError(f"--extend-at {extend_at} lies beyond --steps {args.steps} (use --no-extend to skip)")
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
     out = _out_dir(args.out)
+    _pictures_possible(args)
     if args.save_final is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.save_final))):
         raise UsageError(f"--save-final {args.save_final}: folder {os.path.dirname(args.save_final)!r} does not exist")
     if args.shift_at is not None:
@@ -413,6 +425,7 @@ def cmd_figures(args) -> int:
 
     config = config_from_args(args, (args.seed,))
     out = _out_dir(args.out)
+    _pictures_possible(args)
     states = figure_states(config, args.steps, delta=args.delta, progress=Progress("figures", not args.quiet))
     for path in plot_figures(states, out):
         print(f"wrote {path}")
@@ -444,6 +457,7 @@ def cmd_path(args) -> int:
     from .paths import path_test
 
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
+    _pictures_possible(args)
     report = path_test(config, steps=args.steps, n_points=args.points, corrections=args.corrections,
                        out=_out_dir(args.out))
     print(report.summary())
@@ -464,6 +478,7 @@ def cmd_compare(args) -> int:
     if change.kind != "none" and change.at > args.steps:
         raise UsageError(f"--change-at {change.at} lies beyond --steps {args.steps}")
     out = _out_dir(args.out)
+    _pictures_possible(args)
     bars = {}
 
     def progress(name, t, total):
@@ -489,6 +504,9 @@ def main(argv: list[str] | None = None) -> int:
     from .config import ConfigError
     from .persistence import MapFileError
     from .robot import RobotModelError
+    from .threads import one_blas_thread
+
+    one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
 
     parser = build_parser()
     try:
@@ -503,8 +521,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...
         if os.environ.get("VMC_DEBUG"):
             raise
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"vmc: error: {first} (VMC_DEBUG=1 shows the traceback)", file=sys.stderr)
+        print(f"vmc: error: {first_line(exc)} (VMC_DEBUG=1 shows the traceback)", file=sys.stderr)
         return EXIT_USAGE if isinstance(exc, ValueError) else 1
     except KeyboardInterrupt:
         print("vmc: interrupted", file=sys.stderr)

@@ -2,116 +2,22 @@
 
 Everything is a frozen dataclass that checks itself on construction, so an impossible value is
 refused with a one-line `ConfigError` naming the field and the allowed range, before any state
-exists. The defaults are the book's set-up (SPEC.md §1-4) with the init that converges.
+exists. The defaults are the book's set-up (docs/model.md §1-4) with the init that converges.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Sequence
 
 import numpy as np
 
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from .checks import ConfigError, number
+from .schedules import SCHEDULE_NAMES, Schedule, Schedules
 from .neural_gas import GasConfig
 from .relearn import RelearnConfig
 from .sensors import SensorModel
-
-
-class ConfigError(ValueError):
-    """An impossible configuration value; the message names the field and the allowed range."""
-
-
-def _number(name: str, value, *, minimum: float | None = None, positive: bool = False,
-            integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
-    if integer and int(value) != value:
-        raise ConfigError(f"{name} must be a whole number, got {value!r}")
-    if positive and not value > 0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
-@dataclasses.dataclass(frozen=True)
-class Schedule:
-    """x(t) = x_i (x_f / x_i)^(t / t_max), held at x_f past t_max (SPEC.md §4).
-
-    Both values 0 is allowed and means "always 0" (σ' = 0: no cooperation).
-    """
-
-    initial: float
-    final: float
-    t_max: float = 10_000
-    name: str = "schedule"
-
-    def __post_init__(self):
-        object.__setattr__(self, "initial", _number(f"{self.name} initial", self.initial, minimum=0))
-        object.__setattr__(self, "final", _number(f"{self.name} final", self.final, minimum=0))
-        object.__setattr__(self, "t_max", _number(f"{self.name} t_max", self.t_max, positive=True))
-        if (self.initial == 0) != (self.final == 0):
-            raise ConfigError(
-                f"{self.name}: initial and final must both be > 0, or both 0 (got {self.initial}, {self.final})"
-            )
-
-    def __call__(self, t) -> float | np.ndarray:
-        if isinstance(t, (int, float)):  # the learner's hot path: plain floats, no arrays
-            if self.initial == 0:
-                return 0.0
-            return self.initial * (self.final / self.initial) ** (min(t, self.t_max) / self.t_max)
-        if self.initial == 0:
-            return 0.0 * np.asarray(t, dtype=float) if np.ndim(t) else 0.0
-        frac = np.minimum(np.asarray(t, dtype=float), self.t_max) / self.t_max
-        value = self.initial * (self.final / self.initial) ** frac
-        return float(value) if np.ndim(value) == 0 else value
-
-
-def _schedule(name, initial, final, t_max=10_000):
-    return Schedule(initial, final, t_max, name)
-
-
-@dataclasses.dataclass(frozen=True)
-class Schedules:
-    """The four schedules of SPEC.md §4: ε, ε' (step sizes), σ, σ' (neighbourhood widths)."""
-
-    eps: Schedule = _schedule("eps", 1.0, 0.005)
-    eps_out: Schedule = _schedule("eps_out", 0.9, 0.5)
-    sigma: Schedule = _schedule("sigma", 3.0, 0.1)
-    sigma_out: Schedule = _schedule("sigma_out", 2.0, 0.05)
-
-    def __post_init__(self):
-        for field in ("eps", "eps_out"):
-            s = getattr(self, field)
-            if max(s.initial, s.final) > 1:
-                raise ConfigError(f"{field} must lie in [0, 1] (a step size), got {s.initial} -> {s.final}")
-
-    @classmethod
-    def from_values(cls, t_max: float = 10_000, **values: float) -> "Schedules":
-        """Build from flat values, e.g. eps_initial=1.0, sigma_out_final=0.05; others default."""
-        base = cls()
-        fields = {}
-        for field in ("eps", "eps_out", "sigma", "sigma_out"):
-            current = getattr(base, field)
-            fields[field] = Schedule(
-                values.pop(f"{field}_initial", current.initial),
-                values.pop(f"{field}_final", current.final),
-                t_max, field,
-            )
-        if values:
-            raise ConfigError(f"unknown schedule values {sorted(values)}")
-        return cls(**fields)
-
-    def at(self, t: float) -> dict[str, float]:
-        return {f: getattr(self, f)(t) for f in ("eps", "eps_out", "sigma", "sigma_out")}
-
-    def with_t_max(self, t_max: float) -> "Schedules":
-        return Schedules(*(dataclasses.replace(getattr(self, f), t_max=t_max)
-                           for f in ("eps", "eps_out", "sigma", "sigma_out")))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,6 +72,9 @@ class WorkSpace:
         return self.corners()[BOX_EDGE_PAIRS]
 
 
+# The book's box's longest edge (0.7): errors are quoted as a fraction of it, other scenes scale by it.
+BOOK_LENGTH = WorkSpace().length
+
 # Corner index pairs (12, 2) of a box's edges, corners numbered as in WorkSpace.corners.
 BOX_EDGE_PAIRS = np.array([(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1])
 
@@ -199,11 +108,11 @@ class InitConfig:
         if self.kind not in INIT_KINDS:
             raise ConfigError(f"unknown init kind {self.kind!r}; choose one of {list(INIT_KINDS)}")
         if self.a_range is not None:
-            object.__setattr__(self, "a_range", _number("init a_range", self.a_range, minimum=0))
+            object.__setattr__(self, "a_range", number("init a_range", self.a_range, minimum=0))
         for field in ("theta_low", "theta_high"):
             value = getattr(self, field)
             if value is not None:
-                object.__setattr__(self, field, tuple(_number(f"init {field}", v) for v in value))
+                object.__setattr__(self, field, tuple(number(f"init {field}", v) for v in value))
 
     @property
     def a_scale(self) -> float:
@@ -245,7 +154,7 @@ class Config:
     # a random direction of the learned null space; what the cameras see of it teaches B_r the
     # directions the corrective moves never take (0: no extra move, B_r then goes wrong).
     null_space_explore: float = 0.05
-    # How much "extend the last segment" lengthens it (SPEC.md §1).
+    # How much "extend the last segment" lengthens it (docs/model.md §1).
     extension: float = 0.05
     # Beyond the book (docs/beyond-the-book.md). Real cameras: one SensorModel (or None, ideal) per
     # camera, applied inside World.look/move (vmc.sensors); None: ideal pinhole images.
@@ -261,28 +170,28 @@ class Config:
         shape = tuple(self.lattice_shape)
         if len(shape) != 3:
             raise ConfigError(f"lattice_shape must have 3 sizes, got {self.lattice_shape!r}")
-        shape = tuple(_number("lattice_shape", n, minimum=1, integer=True) for n in shape)
+        shape = tuple(number("lattice_shape", n, minimum=1, integer=True) for n in shape)
         object.__setattr__(self, "lattice_shape", shape)
         seeds = (self.seeds,) if isinstance(self.seeds, (int, np.integer)) else tuple(self.seeds)
         if not seeds:
             raise ConfigError("seeds must hold at least one seed")
-        seeds = tuple(_number("seed", s, minimum=0, integer=True) for s in seeds)
+        seeds = tuple(number("seed", s, minimum=0, integer=True) for s in seeds)
         object.__setattr__(self, "seeds", seeds)
-        object.__setattr__(self, "min_delta_v", _number("min_delta_v", self.min_delta_v, minimum=0))
+        object.__setattr__(self, "min_delta_v", number("min_delta_v", self.min_delta_v, minimum=0))
         if self.metric not in METRICS:
             raise ConfigError(f"unknown metric {self.metric!r}; choose one of {list(METRICS)}")
         if self.max_theta_step is not None:
             object.__setattr__(self, "max_theta_step",
-                               _number("max_theta_step", self.max_theta_step, positive=True))
-        object.__setattr__(self, "extension", _number("extension", self.extension))
+                               number("max_theta_step", self.max_theta_step, positive=True))
+        object.__setattr__(self, "extension", number("extension", self.extension))
         if self.null_space not in NULL_SPACE_MODES:
             raise ConfigError(f"unknown null_space {self.null_space!r}; choose one of {list(NULL_SPACE_MODES)}")
         for field in ("null_space_gain", "midrange_gain"):
-            value = _number(field, getattr(self, field), minimum=0)
+            value = number(field, getattr(self, field), minimum=0)
             if value > 1:
                 raise ConfigError(f"{field} must lie in [0, 1], got {value}")
             object.__setattr__(self, field, value)
-        object.__setattr__(self, "null_space_explore", _number("null_space_explore", self.null_space_explore, minimum=0))
+        object.__setattr__(self, "null_space_explore", number("null_space_explore", self.null_space_explore, minimum=0))
         if self.sensors is not None:
             sensors = tuple(self.sensors)
             if len(sensors) != 2 or not all(x is None or isinstance(x, SensorModel) for x in sensors):

@@ -1,4 +1,4 @@
-"""Experiments: the learning curve of SPEC.md §5 and the learner states the book's figures show.
+"""Experiments: the learning curve of docs/model.md §5 and the learner states the book's figures show.
 
 `run_curve` is the protocol behind Fig. 11.7: learn, and every `eval_every` steps measure the
 positioning error on fresh targets with learning off; at the extension step measure just before
@@ -21,24 +21,22 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .config import BOX_EDGE_PAIRS, Config
+from .checks import ExperimentError
+from .config import BOOK_LENGTH, BOX_EDGE_PAIRS, Config
 from .evaluation import positioning_error
 from .lattice import lattice_edges
 from .learner import Learner
+from .protocol import Driver, Plan
 
 CSV_COLUMNS = ("step", "seed", "extended", "error_gross", "error_corr1", "error_corr2")
 ERROR_NAMES = ("gross", "corr1", "corr2")
 
-# The book's values (SPEC.md §6, Fig. 11.7), for reference lines: (step, error, label).
+# The book's values (docs/model.md §6, Fig. 11.7), for reference lines: (step, error, label).
 BOOK_VALUES = (
     (100, 0.035, "book: ≈5 % after 100 steps"),
     (6000, 0.0004, "book: ≈0.06 % after 6000 steps"),
     (7000, 0.007, "book: ≈1 % right after the extension"),
 )
-
-
-class ExperimentError(ValueError):
-    """An impossible experiment setting (e.g. an extension step beyond the run)."""
 
 
 @dataclasses.dataclass
@@ -57,7 +55,7 @@ class Curve:
     extend_at: int | None
     seconds: float = 0.0
     diverged_at: tuple[int, ...] | None = None  # per seed: step at which it diverged, -1 if never
-    workspace_length: float = 0.7  # the work space's longest edge (the book's: 0.7)
+    workspace_length: float = BOOK_LENGTH  # the work space's longest edge
 
     def rows(self) -> Iterable[tuple]:
         """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
@@ -128,7 +126,7 @@ class Curve:
                          "(the cameras lost the end effector); the statistics above leave those out")
         at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
         if at6000 is not None:
-            limit = 0.01 * length / 0.7  # 0.01 for the book's box, scaled with the work space
+            limit = 0.01 * length / BOOK_LENGTH  # 0.01 for the book's box, scaled with the work space
             ok = int(np.sum(at6000[:, 1] < limit))
             lines.append(f"converged (error after one correction < {limit:.3g} at step 6000): {ok} of {len(self.seeds)} seeds")
         if self.seconds:
@@ -138,16 +136,13 @@ class Curve:
 
 def evaluation_steps(steps: int, eval_every: int, extend_at: int | None) -> list[int]:
     """Steps at which the error is measured: 0, every `eval_every`, the extension step, the end."""
-    points = set(range(0, steps + 1, eval_every)) | {steps}
-    if extend_at is not None:
-        points.add(extend_at)
-    return sorted(points)
+    return Plan.book(steps, extend_at, eval_every).evaluation_steps()
 
 
 def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000, eval_every: int = 100,
               eval_targets: int = 1000, progress: Callable[[int, int], None] | None = None,
               learner: Learner | None = None) -> Curve:
-    """Learn for `steps` steps with all seeds of `config` in lockstep and measure as SPEC.md §5.
+    """Learn for `steps` steps with all seeds of `config` in lockstep and measure as docs/model.md §5.
 
     `extend_at` (None or 0: never) lengthens the last segment after that many steps, measuring
     just before and just after. `progress(t, steps)` is called after each stretch of learning.
@@ -166,19 +161,12 @@ def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000,
     learner = learner if learner is not None else Learner(config)
     out_step, out_ext, out_err = [], [], []
 
-    def measure():
+    def measure(learner):
         out_step.append(learner.t)
         out_ext.append(learner.extended)
         out_err.append(positioning_error(learner, eval_targets, corrections=2))
 
-    for t in evaluation_steps(steps, eval_every, extend_at):
-        learner.step(t - learner.t)
-        if progress is not None:
-            progress(learner.t, steps)
-        measure()
-        if t == extend_at:
-            learner.extend_last_segment()
-            measure()
+    Driver(learner, Plan.book(steps, extend_at, eval_every), evaluate=measure, progress=progress).run()
     diverged_at = getattr(learner, "diverged_at", None)
     return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
                  extend_at, time.perf_counter() - started,
@@ -253,9 +241,6 @@ def figure_states(config: Config, stages: Sequence[int] = (0, 2000, 6000), netwo
     if not 0 <= network < learner.K:
         raise ExperimentError(f"network {network} out of range (the learner holds {learner.K})")
     states = []
-    for t in stages:
-        learner.step(t - learner.t)
-        if progress is not None:
-            progress(learner.t, stages[-1])
-        states.append(figure_state(learner, network, delta))
+    Driver(learner, Plan(stages[-1], eval_every=None, evaluations=tuple(stages)), progress=progress,
+           evaluate=lambda lrn: states.append(figure_state(lrn, network, delta))).run()
     return states

@@ -1,6 +1,6 @@
 """The learner: K independent lattices of local linear maps (w_r, θ_r, A_r), trained in lockstep.
 
-`Learner.step` is the 8-step rule of SPEC.md §3, written so that it can be read beside it. Every
+`Learner.step` is the 8-step rule of docs/model.md §3, written so that it can be read beside it. Every
 array has a leading network axis k (one network per seed), so 8 seeds cost one set of array
 operations. Network k draws its training targets from its own generator, so it evolves exactly
 as a run with that one seed would.
@@ -20,6 +20,7 @@ from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from .neural_gas import NeuralGas
 from .relearn import ReLearner
+from .threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
 from .world import World
 
@@ -121,6 +122,7 @@ class Learner:
     """
 
     def __init__(self, config: Config = Config(), world: World | None = None):
+        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
         self.config = config
         self.world = world if world is not None else World.from_config(config)
         self.K = len(config.seeds)
@@ -230,7 +232,7 @@ class Learner:
             f"space only {count} times (need {self.N}); can the arm reach the work space?"
         )
 
-    # --- the learning rule (SPEC.md §3) -----------------------------------------------------
+    # --- the learning rule (docs/model.md §3) -----------------------------------------------------
 
     def step(self, n: int = 1) -> None:
         """Take `n` learning steps (trial movements) in every network."""
