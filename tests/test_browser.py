@@ -1,10 +1,8 @@
 """End to end in a real headless Chromium (Debian's `chromium`, driven by Playwright).
 
 Locally the test skips when the browser or Playwright is missing and says how to install them;
-in CI (CI=true) it fails instead. With VMC_SCREENSHOT=<path> it trains a few thousand steps first
-and saves the screenshot there (that is how docs/app-screenshot.png is made):
-
-    VMC_SCREENSHOT=docs/app-screenshot.png python -m pytest -m browser tests/test_browser.py
+in CI (CI=true) it fails instead. The dashboard's own points and the README's screenshots are in
+tests/test_dashboard.py.
 """
 
 from __future__ import annotations
@@ -12,7 +10,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -102,26 +99,6 @@ def test_page_loads_renders_and_obeys_clicks(browser, tmp_path):
         path = tmp_path / "app.png"
         page.screenshot(path=str(path))
         assert path.stat().st_size > 20_000
-        page.close()
-    finally:
-        app.close()
-
-
-def test_screenshot_after_training(browser, tmp_path):
-    """The README's picture: a few thousand steps, then a screenshot (VMC_SCREENSHOT sets where)."""
-    target = Path(os.environ.get("VMC_SCREENSHOT", tmp_path / "app-screenshot.png"))
-    app = App(port=0, environment_map=False)
-    try:
-        app.session.step(4000)
-        page = open_app(browser, app, 1700, 1350)
-        page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
-        app.panel.reach_to((0.38, -0.12, 0.1))  # show a reach, its winner and remaining distance
-        app.push()
-        assert wait_until(lambda: "step 4000" in page.inner_text("body"))
-        time.sleep(1.5)  # the software renderer needs a few frames
-        target.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(target))
-        assert target.stat().st_size > 50_000
         page.close()
     finally:
         app.close()

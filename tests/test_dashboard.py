@@ -82,22 +82,25 @@ def test_page_answers_clicks_once_the_notice_is_gone(app, page):
     assert shown(page, f"step {t + 1} of 10000")
 
 
-def test_learn_tab_holds_run_and_the_whole_plot_at_1400x850(page):
+def test_learn_tab_holds_run_and_the_whole_plot_at_1400x850(app, page):
     tab(page, "Learn")
     height = page.viewport_size["height"]
     run = page.get_by_role("button", name="Run").bounding_box()
     plot = page.locator(".uplot").first.bounding_box()  # the chart with its legend
     assert run and plot and run["y"] + run["height"] <= height
     assert plot["y"] >= 0 and plot["y"] + plot["height"] <= height, plot
-    assert page.get_by_text("learning step t").is_visible()  # the axis titles
-    assert page.get_by_text("mean error (length units)").is_visible()
+    # uPlot draws the axis titles on its canvas: check what it is given.
+    assert [a["label"] for a in app.panel.plot.axes] == ["learning step t", "mean error (length units)"]
     # Schedules is a tab of its own, not open: its sliders are not on the first screen.
     assert not page.get_by_text("Input step size ε initial").is_visible()
 
 
 def test_every_control_has_a_hint(app):
-    handles = list(app.server.gui._gui_input_handle_from_uuid.values())
-    assert len(handles) >= 35
+    import viser
+
+    handles = [h for h in app.server.gui._gui_input_handle_from_uuid.values()
+               if not isinstance(h, viser.GuiProgressBarHandle)]  # a display, not a control
+    assert len(handles) >= 35 and set(map(id, app.panel.controls)) <= set(map(id, handles))
     missing = [h.label for h in handles if not (getattr(h, "hint", None) or "").strip()]
     assert not missing, missing
     labels = {h.label for h in handles}
