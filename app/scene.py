@@ -276,7 +276,6 @@ def framing(low, high, aspect: float, fov: float) -> tuple[np.ndarray, np.ndarra
     low, high = np.asarray(low, float), np.asarray(high, float)
     centre, radius = (low + high) / 2, float(np.linalg.norm(high - low)) / 2
     half = min(fov / 2, float(np.arctan(np.tan(fov / 2) * aspect)))
-    # The sphere is a generous bound for a box seen from a corner: 0.95 of it still frames the box.
-    distance = 0.95 * radius / np.sin(half)
+    distance = radius / np.sin(half)  # the sphere inside the view cone: every corner in sight
     direction = VIEW_DIRECTION / np.linalg.norm(VIEW_DIRECTION)
     return centre + distance * direction, centre
