@@ -96,10 +96,8 @@ def test_learn_tab_holds_run_and_the_whole_plot_at_1400x850(app, page):
 
 
 def test_every_control_has_a_hint(app):
-    import viser
-
     handles = [h for h in app.server.gui._gui_input_handle_from_uuid.values()
-               if not isinstance(h, viser.GuiProgressBarHandle)]  # a display, not a control
+               if h is not app.panel.progress_bar]  # a display, not a control
     assert len(handles) >= 35 and set(map(id, app.panel.controls)) <= set(map(id, handles))
     missing = [h.label for h in handles if not (getattr(h, "hint", None) or "").strip()]
     assert not missing, missing
