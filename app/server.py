@@ -13,10 +13,7 @@ import sys
 import threading
 import time
 
-import numpy as np
 import viser
-
-from vmc.config import BOOK_LENGTH
 
 from .panel import Panel
 from .scene import Scene, framing
