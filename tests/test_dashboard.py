@@ -22,7 +22,7 @@ from app import App
 from app.error_plot import BOOK_FINAL_ERROR, plot_spec
 from app.scene import VIEW_DIRECTION, framing
 from helpers import click, wait_until
-from test_browser import CHROMIUM, FLAGS, INSTALL, _missing
+from test_browser import CHROMIUM, FLAGS, need_browser
 
 pytestmark = pytest.mark.browser
 
@@ -36,12 +36,7 @@ def app():
 
 @pytest.fixture(scope="module")
 def page(app):
-    missing = _missing()
-    if missing:
-        message = f"{missing}: {INSTALL}"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+    need_browser()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
