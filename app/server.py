@@ -14,14 +14,11 @@ import threading
 import time
 import traceback
 
-import numpy as np
 import viser
-
-from vmc.config import BOOK_LENGTH
 
 from .guard import MessageGuard, bounded
 from .panel import Panel
-from .scene import Scene
+from .scene import Scene, framing
 from .session import Session
 
 
@@ -50,13 +47,10 @@ class App:
             self.server.scene.configure_environment_map(None)
         lrn = self.session.learner
         ws = lrn.config.workspace
-        # The book's view of the book's box; another box is seen the same way, scaled to its size.
-        centre, scale = (np.asarray(ws.low) + ws.high) / 2, ws.length / BOOK_LENGTH
-        book_centre = np.array([0.3, 0.0, 0.115])
-        self.server.initial_camera.position = tuple(centre + scale * (np.array([1.05, -0.85, 0.62]) - book_centre))
-        self.server.initial_camera.look_at = tuple(centre + scale * (np.array([0.32, 0.08, 0.1]) - book_centre))
-        self.server.initial_camera.up = (0.0, 0.0, 1.0)
         self.scene = Scene(self.server, lrn.world, lrn.config.lattice_shape, ws, lrn.config.input_map)
+        self._frame_view(self.server.initial_camera, aspect=1.2)
+        self.ready_clients: set[int] = set()  # pages whose loading notice has gone
+        self.server.on_client_connect(self._greet)
         self.panel = Panel(self.server, self.session, self.scene.views.crops, maps_dir=maps_dir, view_only=view_only,
                            shadows=shadows)
         self.guard = MessageGuard(self.server, self._refused_input)  # every client's value checked first
@@ -74,6 +68,48 @@ class App:
 
     def _refused_input(self, line: str) -> None:
         self.panel.error = bounded(line)
+
+    def _frame_view(self, camera, aspect: float) -> None:
+        """Point a camera (the initial one, or a client's) at the whole scene for a window of `aspect`."""
+        eye, centre = framing(*self.scene.bounds(), aspect=aspect, fov=camera.fov)
+        camera.up = (0.0, 0.0, 1.0)
+        camera.position, camera.look_at = tuple(eye), tuple(centre)
+
+    def _greet(self, client) -> None:
+        """A new page: a loading notice until it answers, and the whole scene framed for its window."""
+        notice = client.add_notification("Loading the 3-D scene…", "The page may not answer clicks until this "
+                                         "note goes.", loading=True, with_close_button=False)
+        threading.Thread(target=self._when_ready, args=(client, notice), daemon=True).start()
+
+    def _when_ready(self, client, notice, timeout: float = 60.0) -> None:
+        """Wait for the page's first camera report (sent once its 3-D view is up), frame the scene
+        for that window's shape, then wait for the page to report the framed view back: a page
+        still busy loading (software WebGL, the environment map) answers only when it is done.
+        Then take the loading notice away."""
+        def report() -> float:
+            try:
+                return client.camera.update_timestamp if client.camera.image_height > 0 else 0.0
+            except AssertionError:  # viser: no camera report yet
+                return 0.0
+
+        end = time.monotonic() + timeout
+
+        def wait(condition) -> bool:
+            while time.monotonic() < end and not self._stop.is_set():
+                if condition():
+                    return True
+                time.sleep(0.05)
+            return False
+
+        try:
+            if wait(lambda: report() > 0):
+                self._frame_view(client.camera, client.camera.aspect)
+                sent = time.time()
+                wait(lambda: report() > sent)
+            self.ready_clients.add(client.client_id)
+            notice.remove()
+        except Exception:  # the page has gone meanwhile
+            pass
 
     @property
     def port(self) -> int:

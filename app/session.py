@@ -50,6 +50,7 @@ SEED_MAX = 2**32 - 1
 SENSOR_KINDS = ("ideal", "center", "centroid", "exact")
 _SENSOR_WORDS = {"center": "pixel centres", "centroid": "sub-pixel centroids", "exact": "no pixel grid"}
 INPUT_MAPS = ("lattice", "gas")
+RATE_SECONDS = 1.5  # the steps/s readout averages over this long
 EVAL_PERIOD = 0.2  # s: at most this often an evaluation for the live plot while running fast
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
 
@@ -279,10 +280,20 @@ class Session:
 
     def run(self) -> None:
         with self._lock:
+            if not self._running:
+                self._done.clear()  # the rate of this run, not one averaged over the pause before it
             self._driver.resume()  # past a stop of the plan (a book run goes on where it was)
+            self._run_to_t_max()
             self._running = True
             self._message = ""
         self._wake.set()
+
+    def _run_to_t_max(self) -> None:
+        """Run trains to t_max and pauses there; from t_max on it goes on until Pause (lock held)."""
+        t_max = int(self._schedules.eps.t_max)
+        plan = self._driver.plan.stopping_at(t_max if self.learner.t < t_max else None)
+        if plan != self._driver.plan:
+            self._follow_plan(plan)
 
     def pause(self) -> None:
         with self._exclusive():
@@ -393,6 +404,8 @@ class Session:
             schedules = Schedules.from_values(current.eps.t_max if t_max is None else t_max, **flat)
             self._schedules = schedules
             self.learner.set_schedules(schedules)
+            if self._running:
+                self._run_to_t_max()  # a new t_max: the run now ends there
             return schedules
 
     def reproduce_book(self) -> None:
@@ -601,6 +614,9 @@ class Session:
             self._message = f"learning stopped: {error}"
         elif plan.name == "book" and self.learner.t >= plan.steps:
             self._message = "book run done: " + self.history.summary(plan.quoted)
+        elif plan.steps is None and self.learner.t == int(self._schedules.eps.t_max):
+            self._message = (f"reached t_max = {self.learner.t}: paused. Run keeps going past it "
+                             f"(the schedules hold their final values)")
         else:
             self._message = f"paused at step {self.learner.t}, as planned"
         if error is not None or (plan.steps is not None and self.learner.t >= plan.steps):
@@ -610,7 +626,9 @@ class Session:
     def _throttled(self) -> bool:
         """Running as fast as it goes without a plan: evaluations for the plot no more often than it
         can show them (EVAL_PERIOD, and every 1000 steps): each costs as much as a few steps."""
-        return self._running and self._speed is None and self._driver.plan.open_ended
+        plan = self._driver.plan  # open-ended but for the pause at t_max
+        return self._running and self._speed is None and plan.steps is None and all(
+            e.kind == "stop" for e in plan.events)
 
     def _wants_evaluation(self, t: int) -> bool:
         return not self._throttled or self._throttle(t)
@@ -659,7 +677,9 @@ class Session:
     def _rate(self) -> float:
         if not self._running or len(self._done) < 2:
             return 0.0
-        (t0, n0), (t1, n1) = self._done[0], self._done[-1]
+        t1, n1 = self._done[-1]
+        # Over the last RATE_SECONDS: a readout that follows a change of speed within a second or two.
+        t0, n0 = next((t, n) for t, n in self._done if t >= t1 - RATE_SECONDS)
         if time.perf_counter() - t1 > 1.0 or t1 <= t0:
             return 0.0
         return (n1 - n0) / (t1 - t0)
