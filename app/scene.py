@@ -20,6 +20,7 @@ import viser
 import viser.transforms as vtf
 from viser.extras import ViserUrdf
 
+from vmc import WorkSpace
 from vmc.config import BOOK_LENGTH  # other scenes scale the drawing by their length / the book's
 from vmc.meshes import visual_model
 
