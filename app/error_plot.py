@@ -59,7 +59,7 @@ def plot_spec(snap) -> dict:
     reached t_max; before, t_max is the plot's right edge. Marks are points, for which NaN is none.
     """
     steps, gross, corrected = (np.asarray(a, float) for a in snap.history)
-    t_max = int(snap.schedules.eps.t_max)
+    t_max = snap.schedules.end_step
     kinds = [k for k in MARK_KINDS if any(kind == k for _, kind in snap.marks)]
     lo, hi = y_range(gross, corrected, BOOK_FINAL_ERROR)
     reached = len(steps) > 0 and steps[0] <= t_max <= steps[-1]

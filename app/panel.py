@@ -501,7 +501,7 @@ class Panel:
     # --- display ------------------------------------------------------------------------------
 
     def update(self, snap, drawings) -> None:
-        t_max = int(snap.schedules.eps.t_max)
+        t_max = snap.schedules.end_step
         self.progress.content = progress_line(snap)
         self.progress_bar.value = 100.0 * min(1.0, snap.t / t_max)
         self.message.content = self._message_line(snap)
@@ -605,7 +605,7 @@ def _duration(seconds: float) -> str:
 
 def progress_line(snap) -> str:
     """Two lines: step of t_max, state, steps/s and time left; the latest errors and when measured."""
-    t_max = int(snap.schedules.eps.t_max)
+    t_max = snap.schedules.end_step
     head = f"**step {snap.t} of {t_max}**"
     if snap.running:
         state = f"{snap.rate:,.0f} steps/s" if snap.rate > 0 else "starting…"

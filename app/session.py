@@ -290,7 +290,7 @@ class Session:
 
     def _run_to_t_max(self) -> None:
         """Run trains to t_max and pauses there; from t_max on it goes on until Pause (lock held)."""
-        t_max = int(self._schedules.eps.t_max)
+        t_max = self._schedules.end_step
         plan = self._driver.plan.stopping_at(t_max if self.learner.t < t_max else None)
         if plan != self._driver.plan:
             self._follow_plan(plan)
@@ -614,7 +614,7 @@ class Session:
             self._message = f"learning stopped: {error}"
         elif plan.name == "book" and self.learner.t >= plan.steps:
             self._message = "book run done: " + self.history.summary(plan.quoted)
-        elif plan.steps is None and self.learner.t == int(self._schedules.eps.t_max):
+        elif plan.steps is None and self.learner.t == self._schedules.end_step:
             self._message = (f"reached t_max = {self.learner.t}: paused. Run keeps going past it "
                              f"(the schedules hold their final values)")
         else:

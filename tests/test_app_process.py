@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from app.panel import _plot_data
+from app.error_plot import MARKS, plot_spec
 from app.session import Session
 from app.trainer import cpu_seconds
 from vmc import Config, Learner, Schedules
@@ -171,8 +171,11 @@ def test_fast_relearning_says_what_it_noticed_and_marks_it():
             assert len(noticed) == 1 and changed_at < noticed[0] <= changed_at + 40, (noticed, changed_at)
             assert f"noticed a change at step {noticed[0]}: {expected} (epipolar test)" in snap.message
             # On the plot it sits on the first evaluation after the alarm (alarms fall between them).
-            steps, *_, noticed_series = _plot_data(snap)
+            spec = plot_spec(snap)
+            column = next(i for i, series in enumerate(spec["series"]) if series is MARKS["noticed"][0])
+            x, noticed_series = spec["data"][0], spec["data"][column]
             shown = np.flatnonzero(np.isfinite(noticed_series))
-            assert len(shown) == 1 and steps[shown[0]] == steps[steps > noticed[0]][0]
+            steps = snap.history[0]
+            assert len(shown) == 1 and x[shown[0]] == steps[steps > noticed[0]][0]
         finally:
             s.close()

@@ -8,7 +8,10 @@ import json
 import threading
 import time
 
+from types import SimpleNamespace
+
 import msgspec
+
 import numpy as np
 import pytest
 import viser
@@ -18,7 +21,7 @@ from vmc import Config, Learner, Schedules
 from vmc.persistence import save_learner
 
 from app.guard import bind_problem, bounded, value_problem
-from app.panel import slider_top, status_line
+from app.panel import Panel, slider_top
 from app.server import App
 from helpers import wait_until
 
@@ -183,8 +186,12 @@ def test_text_the_page_shows_is_bounded():
     class Snap:
         history = (np.array([]), np.array([]), np.array([]))
         t, running, rate, robot, seed, extended, message = 0, False, 0.0, "arm3", 0, False, "m" * 10_000_000
+        reach = None
 
-    assert len(status_line(Snap)) < 400
+    shown = SimpleNamespace(error="", _said=(None, None), _latest=None)  # the panel's message-line state
+    assert len(Panel._message_line(shown, Snap)) <= 300
+    shown.error = "e" * 10_000_000
+    assert len(Panel._message_line(shown, Snap)) <= 302  # "⚠ " and the bounded error
 
 
 def test_an_unbindable_host_is_one_line():

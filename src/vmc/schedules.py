@@ -7,6 +7,7 @@ command line, the TOML file and the app read.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -92,6 +93,11 @@ class Schedules:
 
     def at(self, t: float) -> dict[str, float]:
         return {f: getattr(self, f)(t) for f in SCHEDULE_NAMES}
+
+    @property
+    def end_step(self) -> int:
+        """The first whole learning step at or past t_max (at least 1): where a run to t_max ends."""
+        return max(1, math.ceil(self.eps.t_max))
 
     def with_t_max(self, t_max: float) -> "Schedules":
         return Schedules(*(dataclasses.replace(getattr(self, f), t_max=t_max)
