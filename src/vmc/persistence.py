@@ -674,12 +674,13 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     if not isinstance(config, Config):
         raise MapFileError(f"{path} is corrupted (its configuration is a {type(config).__name__})")
     try:
+        arm = None
         if lazy_urdf:
             from .saved_arm import arm_from_saved
 
             arm = arm_from_saved(urdf_text, header["ee_link"], {n: arrays[f"arm/{n}"] for n in _ARM_ARRAYS},
                                  _mesh_dir(header.get("urdf_source")))
-        else:
+        if arm is None:
             arm = _arm_from_text(urdf_text, header["ee_link"], header.get("urdf_source"))
     except RobotModelError as exc:
         raise MapFileError(f"{path}: {_first_line(exc)}") from None

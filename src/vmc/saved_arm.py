@@ -84,9 +84,12 @@ def chain_names(text: str, ee_link: str) -> tuple[str, tuple[str, ...], str]:
     return str(robot.get("name")), tuple(reversed(names)), link
 
 
-def arm_from_saved(text: str, ee_link: str, arrays: dict[str, np.ndarray], mesh_dir: str = "") -> ArmModel:
+def arm_from_saved(text: str, ee_link: str, arrays: dict[str, np.ndarray], mesh_dir: str = "") -> ArmModel | None:
     """The ArmModel of a map: its chain arrays (origins, axes, prismatic, tip, lower, upper) and
-    the names from its URDF text; the yourdfpy model loads only when used."""
+    the names from its URDF text; the yourdfpy model loads only when used. None for a URDF with
+    mimic joints, whose coupling only the full reader (vmc.robot) works out."""
+    if any(joint.find("mimic") is not None for joint in _joints(text)):
+        return None
     name, joints, root = chain_names(text, ee_link)
     L = len(joints)
     shapes = {"origins": (L, 4, 4), "axes": (L, 3), "prismatic": (L,), "tip": (4, 4), "lower": (L,), "upper": (L,)}
@@ -96,7 +99,15 @@ def arm_from_saved(text: str, ee_link: str, arrays: dict[str, np.ndarray], mesh_
             raise RobotModelError(f"arm array {key!r} is {value.dtype}{list(value.shape)}, the saved URDF's "
                                   f"{L}-joint chain needs {list(shape)}")
     return ArmModel(name=name, joint_names=joints, ee_link=ee_link, root_link=root, urdf=LazyURDF(text, mesh_dir),
+                    chain_names=joints, chain_prismatic=np.array(arrays["prismatic"]),
                     **{key: np.array(arrays[key]) for key in shapes})
+
+
+def _joints(text: str) -> list:
+    try:
+        return ElementTree.fromstring(text).findall("joint")
+    except ElementTree.ParseError as exc:
+        raise RobotModelError(f"the saved URDF is malformed ({exc})") from None
 
 
 def _first_line(exc: BaseException) -> str:
