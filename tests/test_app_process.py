@@ -52,6 +52,7 @@ def test_training_runs_in_another_process_bit_for_bit(session, monkeypatch):
 def test_commands_while_running_land_at_one_step_exactly(session):
     """Extend, new schedules, a Step and a camera nudge given while the process trains: each lands
     between two steps, and the result is what a plain learner given them there computes."""
+    session.set_speed(2000)  # still running, far from the pause at t_max, when each command comes
     session.run()
     events = []
     for command in ("extend", "schedules", "step", "nudge", "restore"):
@@ -70,6 +71,7 @@ def test_commands_while_running_land_at_one_step_exactly(session):
         events.append((command, session.learner.t))
         assert session.running
     session.pause()
+    session.set_speed(None)
     end = session.learner.t
 
     reference = Learner(Config(arm="arm3", seeds=(0,)))
@@ -134,11 +136,16 @@ def test_closing_the_session_ends_the_learner_process():
 
 
 def test_a_new_network_while_running_is_trained_from_its_start(session):
+    # At a limited speed, so that the run is still under way (far from its pause at t_max) when
+    # the new network comes: the compiled rule reaches t_max = 10 000 in well under a second.
+    session.set_speed(2000)
     session.run()
     assert wait_until(lambda: session.learner.t > 500, 30)
     session.reset(seed=5)
+    assert session.running
     assert wait_until(lambda: session.learner.t > 300, 30)
     session.pause()
+    session.set_speed(None)
     reference = Learner(Config(arm="arm3", seeds=(5,), schedules=Schedules()))
     reference.step(session.learner.t)
     assert same_state(session.learner, reference)
