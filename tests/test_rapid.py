@@ -40,7 +40,7 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"decay": 0}, "rapid decay must be > 0"),
     ({"decay": 1.5}, "rapid decay must be <= 1"),
     ({"radius": -1}, "rapid radius must be > 0"),
-    ({"prior": float("nan")}, "rapid prior must be a finite number"),
+    ({"prior": float("nan")}, "rapid prior must be finite"),
     ({"spacing_every": 2.5}, "rapid spacing_every must be a whole number"),
     ({"input_knee": 0}, "rapid input_knee must be > 0"),
     ({"output_progress": 0}, "rapid output_progress must be > 0"),

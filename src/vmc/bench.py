@@ -188,12 +188,3 @@ def run_bench(quick: bool = False, compile_time: bool = False, out: Callable[[st
     results = measure(quick, compile_time)
     out(report(results))
     return results
-
-
-def run_joints_bench(quick: bool = False, out: Callable[[str], None] = print) -> list[dict]:
-    """`vmc bench --joints`: per-step cost over 3…12-joint chains (vmc.bench_joints)."""
-    from .bench_joints import measure_joints, report_joints
-
-    rows = measure_joints(quick)
-    out(report_joints(rows))
-    return rows

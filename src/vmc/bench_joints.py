@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from typing import Callable
 from pathlib import Path
 
 import numpy as np
@@ -69,3 +70,10 @@ def report_joints(rows: list[dict]) -> str:
         lines.append(f"  {r['joints']:6d}  {r['step'] * 1e6:8.0f}   {r['step'] / six['step']:10.2f}   "
                      f"{r['move'] * 1e6:7.1f}   {'fused map' if r['fused'] else 'chain'}")
     return "\n".join(lines)
+
+
+def run_joints_bench(quick: bool = False, out: Callable[[str], None] = print) -> list[dict]:
+    """`vmc bench --joints`: per-step cost over 3…12-joint chains."""
+    rows = measure_joints(quick)
+    out(report_joints(rows))
+    return rows

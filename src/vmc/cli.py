@@ -611,7 +611,8 @@ def cmd_robots(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench, run_joints_bench
+    from .bench import run_bench
+    from .bench_joints import run_joints_bench
 
     if args.joints:
         run_joints_bench(quick=args.quick)

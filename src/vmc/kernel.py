@@ -552,13 +552,12 @@ def _lattice_index(shape: tuple) -> np.ndarray:
 
 
 def learn_steps(learner, n: int, x: np.ndarray | None = None):
-    """Take n learning steps of `learner` in compiled code; returns the last step's Movement.
+    """Take n learning steps of `learner` in compiled code; returns the last step's Movement fields
+    (vmc.learner.Movement(*fields): this module does not import vmc.learner, which imports it).
 
     x (K, 3): the one step's targets (n must be 1), else drawn from the training generators
     exactly as `WorkSpace.sample_each` draws them step by step.
     """
-    from .learner import Movement
-
     cfg, world = learner.config, learner.world
     K, L = learner.K, learner.L
     ws = cfg.workspace
@@ -586,14 +585,13 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
         learn_redundant(*args, res.B, np.ascontiguousarray(res.row_weights, dtype=float), res.theta0,
                                 int(res.task_dim), res.null_gain, res.midrange_gain, res.explore, normals, last_P)
         res.last_projector, res._B_star = last_P, None
-    return Movement(targets[-1].copy(), last[:, :4], last_s, last[:, 12:12 + L], last[:, 4:8],
+    return (targets[-1].copy(), last[:, :4], last_s, last[:, 12:12 + L], last[:, 4:8],
                     last[:, 12 + L:], last[:, 8:12])
 
 
 def position(learner, u: np.ndarray, corrections: int, network: slice | None = None):
-    """`vmc.learner.position` for the learner's own world, compiled: (Positioning, true ends (C + 1, K, M, 3))."""
-    from .learner import Positioning
-
+    """`vmc.learner.position` for the learner's own world, compiled: ((winner, thetas, seen), true
+    ends (C + 1, K, M, 3)); the first is vmc.learner.Positioning's fields."""
     k = slice(None) if network is None else network
     w, theta, A, metric = learner.w[k], learner.theta[k], learner.A[k], learner.metric[k]
     u = np.ascontiguousarray(u, dtype=float)
@@ -603,4 +601,4 @@ def position(learner, u: np.ndarray, corrections: int, network: slice | None = N
     thetas, seen, ends = np.empty((corrections + 1, K, M, L)), np.empty((corrections + 1, K, M, 4)), \
         np.empty((corrections + 1, K, M, 3))
     reach_many(w, theta, A, metric, u, int(corrections), *world_arrays(learner.world), winner, thetas, seen, ends)
-    return Positioning(winner, thetas, seen), ends
+    return (winner, thetas, seen), ends

@@ -271,7 +271,7 @@ class Learner:
         True insists on the compiled kernel (RuntimeError naming what it does not cover).
         """
         if n > 0 and self._kernel_covers(kernel):
-            self.last = compiled_kernel().learn_steps(self, n)
+            self.last = Movement(*compiled_kernel().learn_steps(self, n))
             self.t += n
             return
         for _ in range(n):
@@ -322,7 +322,7 @@ class Learner:
         if not np.all(np.isfinite(x)):
             raise ValueError(f"target must be finite, got {np.asarray(target_xyz).tolist()}")
         if self._kernel_covers(None):
-            self.last = compiled_kernel().learn_steps(self, 1, x.copy())
+            self.last = Movement(*compiled_kernel().learn_steps(self, 1, x.copy()))
             self.t += 1
         else:
             self._step(x.copy())
@@ -477,7 +477,7 @@ class Learner:
         if u.ndim == 2:
             u = np.broadcast_to(u, (self.K,) + u.shape)
         if u.size >= 256 and corrections >= 0 and self._world_kernel_reason() is None:  # many: compiled
-            return compiled_kernel().position(self, u, corrections)[0]
+            return Positioning(*compiled_kernel().position(self, u, corrections)[0])
         return position(self.w, self.theta, self.A, u, self.world.move, corrections, self.metric)
 
     def reach(self, target_xyz, corrections: int = 1, network: int = 0) -> dict:

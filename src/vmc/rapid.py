@@ -43,31 +43,12 @@ this part to NumPy). What was tried and did no better is in docs/beyond-the-book
 from __future__ import annotations
 
 import dataclasses
-import math
 import warnings
 
 import numpy as np
 
+from .checks import ConfigError, number
 from .relearn import node_spacing
-
-
-def _fail(message: str):
-    from .config import ConfigError  # config imports this module; import late to avoid a cycle
-
-    raise ConfigError(message)
-
-
-def _number(name, value, *, low=None, high=None, low_open=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        _fail(f"rapid {name} must be a finite number, got {value!r}")
-    if integer and int(value) != value:
-        _fail(f"rapid {name} must be a whole number, got {value!r}")
-    if low is not None and (value <= low if low_open else value < low):
-        _fail(f"rapid {name} must be {'>' if low_open else '>='} {low}, got {value!r}")
-    if high is not None and value > high:
-        _fail(f"rapid {name} must be <= {high}, got {value!r}")
-    return int(value) if integer else float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,17 +109,18 @@ class RapidConfig:
     def __post_init__(self):
         for name in ("input_knee", "output_knee"):
             if getattr(self, name) is not None:
-                object.__setattr__(self, name, _number(name, getattr(self, name), low=0, low_open=True))
+                object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True))
         for name in ("input_progress", "output_progress"):
-            object.__setattr__(self, name, _number(name, getattr(self, name), low=0, low_open=True, high=1))
+            object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True, maximum=1))
         if not isinstance(self.memory, (bool, np.bool_)):
-            _fail(f"rapid memory must be True or False, got {self.memory!r}")
-        object.__setattr__(self, "decay", _number("decay", self.decay, low=0, low_open=True, high=1))
-        object.__setattr__(self, "radius", _number("radius", self.radius, low=0, low_open=True))
-        object.__setattr__(self, "prior", _number("prior", self.prior, low=0, low_open=True))
+            raise ConfigError(f"rapid memory must be True or False, got {self.memory!r}")
+        object.__setattr__(self, "decay", number("rapid decay", self.decay, positive=True, maximum=1))
+        object.__setattr__(self, "radius", number("rapid radius", self.radius, positive=True))
+        object.__setattr__(self, "prior", number("rapid prior", self.prior, positive=True))
         if self.miss_radius is not None:
-            object.__setattr__(self, "miss_radius", _number("miss_radius", self.miss_radius, low=0, low_open=True))
-        object.__setattr__(self, "spacing_every", _number("spacing_every", self.spacing_every, low=1, integer=True))
+            object.__setattr__(self, "miss_radius", number("rapid miss_radius", self.miss_radius, positive=True))
+        object.__setattr__(self, "spacing_every", number("rapid spacing_every", self.spacing_every, minimum=1,
+                                                         integer=True))
 
     def schedules(self, schedules):
         """The learner's `Schedules` with this option's head start (ε, σ: input; ε', σ': output)."""
