@@ -445,8 +445,10 @@ def test_browser_view_only_page_and_maps_folder(tmp_path):
             app = App(port=0, environment_map=False, view_only=True, maps_dir=str(tmp_path / "vo"))
             try:
                 page = open_app(browser, app)
-                for name in ("Step", "Run", "Reset", "Nudge camera 2"):
+                for name in ("Step", "Run", "Reset"):
                     assert page.get_by_role("button", name=name).is_disabled()
+                page.get_by_text("Cameras", exact=True).click()  # the tab that holds the camera nudge
+                assert page.get_by_role("button", name="Nudge camera 2").is_disabled()
                 page.close()
             finally:
                 app.close()

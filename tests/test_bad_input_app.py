@@ -154,7 +154,7 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
             client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0], position=position)
             sent += 1
         _settle(app, before + sent)
-        assert "finite numbers" in panel.error
+        assert wait_until(lambda: "finite numbers" in panel.error, 10)
         counted = app.guard.refused + app.guard.accepted - before
         refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3
         print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")

@@ -86,6 +86,8 @@ def test_page_loads_renders_and_obeys_clicks(browser, tmp_path):
         assert wait_until(lambda: app.session.learner.t == 1)
         assert wait_until(lambda: shown_step(page) == 1)
 
+        app.session.set_speed(500)  # still running when Pause is clicked: at full speed the compiled
+        # rule reaches its pause at t_max = 10 000 in about a second
         page.get_by_role("button", name="Run").click()
         assert wait_until(lambda: shown_step(page) > 200)
         page.get_by_role("button", name="Pause").click()

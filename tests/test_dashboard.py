@@ -117,20 +117,27 @@ def test_run_pauses_at_t_max_and_keeps_going_on_request(app, page):
 
 
 def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, page):
-    app.panel.run()  # start the learner process once, then measure a fresh start
-    assert wait_until(lambda: app.session.snapshot().rate > 0, 60)
-    app.session.pause()
-    page.get_by_role("button", name="Run").click()
-    assert wait_until(lambda: app.session.running, 5)
-    start = time.monotonic()
-    samples = []
-    while time.monotonic() - start < 3.0:
-        samples.append((time.monotonic(), app.session.learner.t))
-        time.sleep(0.05)
-    # The readout as the panel sends it (the page shows it within a push or two).
-    app.push()
-    shown_rate = float(re.search(r"([\d,]+) steps/s", app.panel.progress.content).group(1).replace(",", ""))
-    assert shown(page, "steps/s")
+    # A long run: the compiled rule would reach the pause at t_max = 10 000 within the 3 s.
+    app.session.set_schedules(t_max=10_000_000)
+    try:
+        app.panel.run()  # start the learner process once, then measure a fresh start
+        assert wait_until(lambda: app.session.snapshot().rate > 0, 60)
+        app.session.pause()
+        page.get_by_role("button", name="Run").click()
+        assert wait_until(lambda: app.session.running, 5)
+        start = time.monotonic()
+        samples = []
+        while time.monotonic() - start < 3.0:
+            samples.append((time.monotonic(), app.session.learner.t))
+            time.sleep(0.05)
+        # The readout as the panel sends it (the page shows it within a push or two).
+        app.push()
+        line = app.panel.progress.content
+        assert shown(page, "steps/s")
+    finally:
+        app.session.pause()
+        app.session.set_schedules(t_max=10_000)
+    shown_rate = float(re.search(r"([\d,]+) steps/s", line).group(1).replace(",", ""))
     # The learner's true rate over the last 1.5 s (what the readout averages over).
     (t0, n0), (t1, n1) = next(s for s in samples if s[0] >= samples[-1][0] - 1.5), samples[-1]
     true_rate = (n1 - n0) / (t1 - t0)
