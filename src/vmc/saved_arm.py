@@ -14,9 +14,7 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
-from .robot import ArmModel, RobotModelError
-
-_MOVABLE = ("revolute", "continuous", "prismatic")
+from .robot import _MOVABLE, ArmModel, RobotModelError, _first_line
 
 
 class LazyURDF:
@@ -97,8 +95,3 @@ def arm_from_saved(text: str, ee_link: str, arrays: dict[str, np.ndarray], mesh_
                                   f"{L}-joint chain needs {list(shape)}")
     return ArmModel(name=name, joint_names=joints, ee_link=ee_link, root_link=root, urdf=LazyURDF(text, mesh_dir),
                     **{key: np.array(arrays[key]) for key in shapes})
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
