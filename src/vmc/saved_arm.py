@@ -14,9 +14,7 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
-from .robot import ArmModel, RobotModelError
-
-_MOVABLE = ("revolute", "continuous", "prismatic")
+from .robot import _MOVABLE, ArmModel, RobotModelError, _first_line
 
 
 class LazyURDF:
@@ -108,8 +106,3 @@ def _joints(text: str) -> list:
         return ElementTree.fromstring(text).findall("joint")
     except ElementTree.ParseError as exc:
         raise RobotModelError(f"the saved URDF is malformed ({exc})") from None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
