@@ -127,26 +127,33 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         (panel.speed, 99.0, False), (panel.speed, 3.0, True),
     ]
     client = Client(app.port)
+    # Refusals are read as the guard tells them: an accepted value's callback runs later on viser's
+    # thread pool, and a command that succeeds clears the page's message line.
+    heard = []
+    told = app.guard.on_refused
+    app.guard.on_refused = lambda line: (heard.append(line), told(line))
     try:
         before = app.guard.refused + app.guard.accepted
         sent = 0
         for handle, value, applied in cases:
-            old = handle.value
+            old, lines = handle.value, len(heard)
             client.send("GuiUpdateMessage", uuid=_uuid(handle), updates={"value": value})
             sent += 1
             _settle(app, before + sent)
             if applied:
                 assert handle.value == (tuple(value) if isinstance(value, list) else value), (handle.label, value)
+                assert len(heard) == lines
             else:
                 assert handle.value == old, (handle.label, value)
-                assert panel.error.startswith("refused a client's input: ") and "\n" not in panel.error
-                assert len(panel.error) <= 300
+                assert len(heard) == lines + 1, (handle.label, value)
+                assert heard[-1].startswith("refused a client's input: ") and "\n" not in heard[-1]
+                assert len(bounded(heard[-1])) <= 300
         # other properties than the value (re-enabling a control), unknown ids, a malformed update
         for updates in ({"disabled": False}, {"value": 1.0, "max": 1e9}):
             client.send("GuiUpdateMessage", uuid=_uuid(sigma), updates=updates)
             sent += 1
             _settle(app, before + sent)
-            assert "may change only an element's value" in panel.error
+            assert "may change only an element's value" in heard[-1]
         client.send("GuiUpdateMessage", uuid=["not", "text"], updates={"value": 1})
         sent += 1
         # (a position of text never reaches the app: viser's decoder closes that connection)
@@ -154,18 +161,26 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
             client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0], position=position)
             sent += 1
         _settle(app, before + sent)
-        assert wait_until(lambda: "finite numbers" in panel.error, 10)
-        counted = app.guard.refused + app.guard.accepted - before
-        refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3
-        print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
-        assert counted == sent
+        assert all("position takes 3 finite numbers" in line for line in heard[-3:]), heard[-3:]
         # accepted values reached the panel's callbacks: σ initial is the session's 2.5, the seed 2
         assert wait_until(lambda: app.session.snapshot().schedules.sigma.initial == 2.5, 10)
         assert wait_until(lambda: app.session.snapshot().seed == 2, 10)
+        # once they are done, a refusal is what the page's message line shows
+        time.sleep(0.5)
+        client.send("GuiUpdateMessage", uuid=_uuid(sigma), updates={"value": float("nan")})
+        sent += 1
+        _settle(app, before + sent)
+        assert panel.error.startswith("refused a client's input: ") and "\n" not in panel.error
+        assert len(panel.error) <= 300
+        counted = app.guard.refused + app.guard.accepted - before
+        refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3 + 1
+        print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
+        assert counted == sent
         # and the page keeps working: a valid nudge moves camera 2 by what was accepted
         panel.nudge()
         assert app.session.snapshot().cameras_moved
     finally:
+        app.guard.on_refused = told
         client.close()
         app.session.restore_cameras()
 
