@@ -43,6 +43,34 @@ def press(page, name: str) -> None:
     page.get_by_role("button", name=name).dispatch_event("click")
 
 
+def _drawn_and_posed(app, fingers: bool):
+    """The robot's meshes are in the scene, and after 300 steps the drawn end effector is where the
+    arm model puts it; returns the arm."""
+    arm = app.session.learner.world.arm
+    # the meshes are in the scene: one viser mesh (at least) under each link that has mesh visuals
+    drawn = [m.name for m in app.scene.urdf._meshes]
+    links = mesh_links(arm.urdf) - {app.scene.visual.base_link}  # the root's meshes hang from the root node
+    assert len(links) >= 5
+    for link in links:
+        assert any(f"/{link}/" in n for n in drawn), link
+    assert app.scene.arm_warnings == []
+    assert bool(arm.neutral) == fingers  # the Panda's finger joint, held off the chain
+    app.session.step(300)
+    app.push()
+    snap = app.session.snapshot()
+    np.testing.assert_allclose(drawn_end_effector(app), arm.forward(snap.pose), atol=1e-9)
+    return arm
+
+
+def test_the_ur5_is_drawn_and_posed():
+    app = App(port=0, robot="ur5", environment_map=False, shadows=False)
+    try:
+        _drawn_and_posed(app, fingers=False)
+        assert app.panel.error == "", app.panel.error
+    finally:
+        app.close()
+
+
 def mesh_links(urdf) -> set[str]:
     return {link.name for link in urdf.robot.links if any(v.geometry is not None and v.geometry.mesh is not None
                                                           for v in link.visuals)}
@@ -54,24 +82,17 @@ def drawn_end_effector(app) -> np.ndarray:
     return app.scene.visual.get_transform(arm.ee_link, arm.root_link)[:3, 3]
 
 
-@pytest.mark.parametrize("name, fingers", [("ur5", False), ("panda", True), ("xarm7", False)])
+# The Panda (meshes, a finger joint held off the chain, a segment that stretches) and the xArm7 (the end
+# effector on its flange: a tool is mounted) between them take every path of the drawing in the page;
+# the UR5 is drawn and posed without a browser below (and in the page too when the screenshots are retaken).
+PAGE_ROBOTS = [("panda", True), ("xarm7", False)] + [("ur5", False)] * bool(os.environ.get("VMC_ROBOT_SCREENSHOTS"))
+
+
+@pytest.mark.parametrize("name, fingers", PAGE_ROBOTS)
 def test_a_gallery_robot_is_drawn_posed_learns_and_extends(browser, name, fingers):  # noqa: F811
     app = App(port=0, robot=name, environment_map=False, shadows=False)
     try:
-        arm = app.session.learner.world.arm
-        # the meshes are in the scene: one viser mesh (at least) under each link that has mesh visuals
-        drawn = [m.name for m in app.scene.urdf._meshes]
-        links = mesh_links(arm.urdf) - {app.scene.visual.base_link}  # the root's meshes hang from the root node
-        assert len(links) >= 5
-        for link in links:
-            assert any(f"/{link}/" in n for n in drawn), link
-        assert app.scene.arm_warnings == []
-        assert bool(arm.neutral) == fingers  # the Panda's finger joint, held off the chain
-
-        app.session.step(300)
-        app.push()
-        snap = app.session.snapshot()
-        np.testing.assert_allclose(drawn_end_effector(app), arm.forward(snap.pose), atol=1e-9)
+        arm = _drawn_and_posed(app, fingers)
 
         page = open_app(browser, app, 1400, 850)
         press(page, "Run")

@@ -237,32 +237,54 @@ def test_a_real_change_fires_the_alarm_and_the_response_recovers_faster(trained_
     assert np.all(e_fast < 0.6 * e_book)
 
 
-@pytest.mark.slow
-def test_no_false_alarms_in_a_full_run_of_8_seeds():
-    """10 000 steps of normal learning in 8 seeds: the detector never fires; largest ratio well below."""
-    learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
-    worst = 0.0
-    while learner.t < 10_000:
-        learner.step(1)
+def _copy(learner):
+    """A learner that goes on bit for bit as `learner` would (through its map bytes)."""
+    return load_learner("copy", map_bytes(learner))
+
+
+def _watch(learner, until: int, worst: float = 0.0) -> float:
+    """Step to `until`; the largest ratio the detector saw after its warm-up, looked at every 5th
+    step (an alarm at any step is in `alarms`; the ratio is a median over the last 25 steps)."""
+    while learner.t < until:
+        learner.step(5)
         if learner.t >= learner.config.relearn.warmup:
             worst = max(worst, float(np.nanmax(learner.relearn.ratio())))
+    return worst
+
+
+@pytest.fixture(scope="module")
+def relearn_at_7000():
+    """8 seeds of normal learning with fast re-learning on, to step 7000, where the slow tests make
+    their change (one run shared: each test goes on from a copy), and the largest detector ratio."""
+    learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
+    return learner, _watch(learner, 7000)
+
+
+@pytest.mark.slow
+def test_no_false_alarms_in_a_full_run_of_8_seeds(relearn_at_7000):
+    """10 000 steps of normal learning in 8 seeds: the detector never fires; largest ratio well below."""
+    learner, worst = _copy(relearn_at_7000[0]), relearn_at_7000[1]
+    worst = _watch(learner, 10_000, worst)
     assert learner.relearn.alarms == []
     assert worst < 0.6 * learner.config.relearn.factor  # measured 2.7 (t ≈ 7000-9000) against 5
 
 
 @pytest.mark.slow
-def test_fast_relearning_after_the_extension_8_seeds():
+def test_fast_relearning_after_the_extension_8_seeds(relearn_at_7000):
     """The issue's protocol: extension at 7000; 300 steps later, and at 10 000. Evaluated on 10 000
     targets: the error is heavy-tailed, and a mean over 1000 varies by ~5 % per seed."""
     result = {}
     for name, relearn in (("book", None), ("relearn", RelearnConfig())):
-        learner = Learner(Config(seeds=tuple(range(8)), relearn=relearn))
-        learner.step(7000, kernel=False)  # both the NumPy rule, as when these were measured
+        if relearn is None:  # the book's rule (compiled: its whole runs converge as NumPy's do)
+            learner = Learner(Config(seeds=tuple(range(8)), relearn=relearn))
+            learner.step(7000)
+        else:
+            learner = _copy(relearn_at_7000[0])
         pre = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
         learner.extend_last_segment()
-        learner.step(300, kernel=False)
+        learner.step(300)
         at300 = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
-        learner.step(2700, kernel=False)
+        learner.step(2700)
         result[name] = (pre, at300, np.median(positioning_error(learner, EVAL_TARGETS)[:, 1]))
     pre, at300, final = result["relearn"]
     assert at300 < 1.45 * pre  # measured 1.31x (1.32x in expectation; 1.58x before catch-up and the relative ΔA)
@@ -271,10 +293,9 @@ def test_fast_relearning_after_the_extension_8_seeds():
 
 
 @pytest.mark.slow
-def test_fast_relearning_after_a_camera_shift_8_seeds():
+def test_fast_relearning_after_a_camera_shift_8_seeds(relearn_at_7000):
     """Camera 2 moved and turned at 7000: the input map follows the image (κ = 1 by the epipolar test)."""
-    learner = Learner(Config(seeds=tuple(range(8)), relearn=RelearnConfig()))
-    learner.step(7000)
+    learner = _copy(relearn_at_7000[0])
     pre = np.median(positioning_error(learner, EVAL_TARGETS)[:, 1])
     learner.world.shift_camera(1, 0.02, 0.0, 0.01, 1.0, 0.5)
     learner.step(300)
@@ -286,15 +307,16 @@ def test_fast_relearning_after_a_camera_shift_8_seeds():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sensor", [None, "512:centroid:0.3"])
-def test_the_epipolar_test_tells_a_camera_shift_from_an_arm_change_8_seeds(sensor):
+def test_the_epipolar_test_tells_a_camera_shift_from_an_arm_change_8_seeds(sensor, relearn_at_7000):
     """Real runs: 30 steps after the change, every seed has its alarm and the right verdict."""
     c = RelearnConfig()
+    if sensor is None:
+        trained = relearn_at_7000[0]
+    else:
+        trained = Learner(Config(seeds=tuple(range(8)), relearn=c, sensors=(parse_sensor(sensor),) * 2))
+        trained.step(7000)
     for change in ("extend", "shift"):
-        config = Config(seeds=tuple(range(8)), relearn=c)
-        if sensor is not None:
-            config = config.replace(sensors=(parse_sensor(sensor),) * 2)
-        learner = Learner(config)
-        learner.step(7000)
+        learner = _copy(trained)
         if change == "extend":
             learner.extend_last_segment()
         else:

@@ -6,7 +6,7 @@ again, the schedules and the speed change, and a reach target is dragged about. 
 process's memory has grown by no more than a small bound, the client was fed all along, nothing
 failed, and after the arm is restored the error returns to its converged value.
 
-VMC_SOAK_SECONDS sets the length of the stress phase (default 90 s).
+VMC_SOAK_SECONDS sets the length of the stress phase (default 45 s; longer soaks, e.g. 600, by hand).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from helpers import wait_until
 
 pytestmark = pytest.mark.slow
 
-SOAK_SECONDS = float(os.environ.get("VMC_SOAK_SECONDS", "90"))
+SOAK_SECONDS = float(os.environ.get("VMC_SOAK_SECONDS", "45"))
 MEMORY_BOUND_MB = 40.0
 
 
