@@ -103,4 +103,4 @@ def plot_spec(snap) -> dict:
 AXES = ({"label": "learning step t", "labelSize": 18, "size": 34},
         {"label": "mean error (length units)", "labelSize": 18, "size": 56, "ticks": {"show": False}})
 LEGEND = {"show": True, "live": False}
-PADDING = (14, 18, 0, 0)  # room above the top tick's label, which would otherwise be cut in half
+PADDING = (14, 28, 0, 0)  # room above the top tick's label and right of the last one ("10,000"), else cut in half

@@ -131,6 +131,10 @@ def test_a_gallery_robot_is_drawn_posed_learns_and_extends(browser, name, finger
             time.sleep(2.0)  # the software renderer needs a few frames
             DOCS.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(DOCS / f"{name}.png"))
+            if name == "panda":  # and on a large screen
+                page.set_viewport_size({"width": 1920, "height": 1080})
+                time.sleep(2.0)
+                page.screenshot(path=str(DOCS / "panda-1920.png"))
         page.close()
     finally:
         app.close()
