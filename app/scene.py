@@ -36,6 +36,35 @@ PLANE_TINT, PLANE_OPACITY = (235, 238, 245), 0.35  # the image planes: see-throu
 VIEW_DIRECTION = np.array([-0.62, -0.58, 0.53])  # from the scene's centre toward the eye
 
 
+DRAW_LIMIT = 1e6  # length units: an arm reaching farther than this is not drawn (nor sent: float32)
+
+
+class NotDrawn(ValueError):
+    """A state the scene does not draw (said in one line in the page, no traceback): an arm whose
+    geometry is not finite or lies beyond DRAW_LIMIT."""
+
+
+def drawable(points) -> bool:
+    """True if every coordinate is finite and within DRAW_LIMIT (a marker is hidden otherwise)."""
+    with np.errstate(invalid="ignore"):
+        return bool(np.all(np.abs(np.asarray(points, float)) <= DRAW_LIMIT))
+
+
+def drawable_arm_problem(arm) -> str | None:
+    """Why `arm` cannot be drawn (its end effector at the neutral pose, its tool frame not finite or
+    beyond DRAW_LIMIT), or None."""
+    with np.errstate(all="ignore"):
+        tip = np.asarray(arm.tip, float)[:3, 3]
+        end = np.asarray(arm.forward(np.clip(0.0, arm.lower, arm.upper)), float)
+    for what, x in (("its tool frame", tip), ("its end effector", end)):
+        if not drawable(x):
+            extension = getattr(arm, "extension", 0.0)
+            how = f" (last segment extended by {extension:g})" if extension else ""
+            return (f"the arm is not drawn: {what} lies at {np.array2string(x, precision=3)}{how}, "
+                    f"not within {DRAW_LIMIT:g} of the origin")
+    return None
+
+
 def box_edges(low, high) -> np.ndarray:
     """The 12 edges (12, 2, 3) of an axis-aligned box: a clean wireframe."""
     return WorkSpace(tuple(low), tuple(high)).edges()
@@ -190,7 +219,8 @@ class Scene:
         """Show an arm (a vmc.ArmModel) drawn from its visual meshes (vmc.meshes: collision geometry
         or a sphere where a mesh is missing, one warning line each). Rebuilt whenever the arm
         changes: yourdfpy ignores a changed fixed-joint origin (a lengthened segment)."""
-        visual = visual_model(arm, warn=self._arm_warning)  # before removing the old one: it may raise
+        problem = drawable_arm_problem(arm)
+        visual = None if problem else visual_model(arm, warn=self._arm_warning)  # before removing the old one: it may raise
         if self.urdf is not None:
             # ViserUrdf.remove removes children twice, by design, and warns; warnings filters are
             # process-wide (not thread-safe), so remove each node that is still there instead.
@@ -203,6 +233,10 @@ class Scene:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
                     self.urdf.remove()
+            self.urdf = None
+        if problem:
+            self.arm = self.visual = self.urdf_model = None
+            raise NotDrawn(problem)
         self.urdf = ViserUrdf(self.server, visual, root_node_name="/robot", load_meshes=True)
         self.urdf_model = arm.urdf  # the kinematic model it was drawn from
         self.arm, self.visual = arm, visual
@@ -229,9 +263,13 @@ class Scene:
     def update(self, snap, drawings: list[Drawing]) -> None:
         """Draw a snapshot; `drawings` are the camera views of it (one per camera, made by `self.views`
         after `follow(snap)`)."""
+        not_drawn = None
         if snap.arm_version != self.arm_version:
             self.arm_version = snap.arm_version  # first: an arm that cannot be drawn is said once, not every frame
-            self.set_arm(snap.arm)
+            try:
+                self.set_arm(snap.arm)
+            except NotDrawn as exc:  # the rest of the scene is drawn all the same
+                not_drawn = exc
         with self.server.atomic():
             if snap.pose is not None and np.all(np.isfinite(snap.pose)) and self.arm is not None:
                 # every joint of the URDF: off-chain ones at their neutral values, mimic ones following
@@ -239,10 +277,12 @@ class Scene:
             self._update_markers(snap)
             for plane, drawing, seg, nodes, hi in zip(self.planes, drawings, self.segments, self.nodes, self.highlights):
                 self._update_view(plane, drawing, seg, nodes, hi)
+        if not_drawn is not None:
+            raise not_drawn
 
     def _update_markers(self, snap) -> None:
         for handle, points in ((self.path, snap.path), (self.path_targets, snap.path_targets)):
-            ok = points is not None and len(points) > 1 and np.all(np.isfinite(points))
+            ok = points is not None and len(points) > 1 and drawable(points)
             handle.visible = bool(ok)
             if ok:
                 handle.points = np.stack([points[:-1], points[1:]], 1).astype(np.float32)
@@ -253,11 +293,11 @@ class Scene:
             self.reach_label.text = reach_label(reach)
             self.reach_label.position = tuple(float(v) for v in reach.target + 0.02 * self.scale)
         for handle, point in ((self.target, snap.target), (self.gross, snap.gross), (self.final, snap.final)):
-            ok = point is not None and np.all(np.isfinite(point))
+            ok = point is not None and drawable(point)
             handle.visible = bool(ok)
             if ok:
                 handle.position = tuple(float(v) for v in point)
-        if shown and snap.gross is not None and np.all(np.isfinite(snap.gross)) and np.all(np.isfinite(snap.final)):
+        if shown and snap.gross is not None and drawable(snap.gross) and drawable(snap.final) and drawable(snap.target):
             self.moves.points = np.array([[snap.gross, snap.final], [snap.final, snap.target]], np.float32)
             self.moves.visible = True
         else:

@@ -17,8 +17,9 @@ import traceback
 import viser
 
 from .guard import MessageGuard, bounded
+from . import outgoing
 from .panel import Panel
-from .scene import Scene, framing
+from .scene import NotDrawn, Scene, framing
 from .session import Session
 
 
@@ -42,6 +43,7 @@ class App:
         self.session = Session(robot, seed, robots=robots)
         self.view_only = bool(view_only)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)
+        self.outgoing = outgoing.install()  # every number sent is finite (app/outgoing.py)
         self.server.gui.configure_theme(control_width="large", show_share_button=False)
         if not environment_map:
             self.server.scene.configure_environment_map(None)
@@ -140,12 +142,14 @@ class App:
     def report(self, what: str, exc: BaseException) -> None:
         """An error while drawing: one sentence in the page's status line, the traceback in the server
         log (once per distinct error, not at every frame)."""
-        text = f"{what}: {type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}".rstrip(": ")
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        text = bounded(first) if isinstance(exc, NotDrawn) else f"{what}: {type(exc).__name__}: {first}".rstrip(": ")
         self.panel.error = text
         if text != self._reported:
             self._reported = text
             print(f"vmc app: {text}", file=sys.stderr, flush=True)
-            traceback.print_exception(exc, file=sys.stderr)
+            if not isinstance(exc, NotDrawn):  # a bug, not a state the scene declines to draw
+                traceback.print_exception(exc, file=sys.stderr)
 
     def _push_loop(self) -> None:
         period = 1.0 / self.push_hz
