@@ -11,6 +11,11 @@ Updates that come faster than `THROTTLE` apart from one client for one element a
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
 
+A message that viser's own decoder cannot read (text where the target's numbers belong, an
+unknown message type, bytes that are not msgpack) once closed that connection with a traceback
+in the server log; `decode_or_refuse` puts in its place an `Undecodable`, which the guard refuses
+in one line like any other bad value, and the connection stays.
+
 `bounded(text)` cuts any text the page shows.
 `bind_problem(host, port)` says in one line why the server could not listen there.
 """
@@ -21,9 +26,12 @@ import asyncio
 import inspect
 import math
 import socket
+import sys
 import threading
+import warnings
 from typing import Callable
 
+import msgspec
 from viser import _messages
 
 TEXT_MAX = 300  # characters of any one message in the status line
@@ -37,6 +45,49 @@ def bounded(text: str, limit: int = TEXT_MAX) -> str:
     """`text` on one line and at most `limit` characters (a hostile name may be megabytes long)."""
     text = " ".join(str(text).split())
     return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+class Undecodable:
+    """What a client sent that viser's decoder could not read: handled by no one but the guard."""
+
+    def __init__(self, raw: bytes, exc: BaseException | str):
+        try:
+            kind = msgspec.msgpack.decode(raw).get("type")
+        except Exception:
+            kind = None
+        what = f"a {bounded(str(kind), 60)}" if isinstance(kind, str) else "a message"
+        detail = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        if isinstance(exc, KeyError) and isinstance(kind, str):
+            detail = "no such message type"
+        self.reason = bounded(f"{what} that does not decode ({detail})", 200)
+
+
+def decode_or_refuse() -> None:
+    """viser's decoder of incoming messages returns an `Undecodable` instead of raising (which
+    ended the connection with a traceback); installed once per process, idempotent."""
+    cls = _messages.Message
+    if getattr(cls.deserialize, "_vmc_guarded", False):
+        return
+    original = cls.deserialize.__func__
+
+    def deserialize(klass, message: bytes):
+        # viser warns (two lines on stderr) and passes on a value of the wrong shape, e.g. text for
+        # the target's position: that is refused here in the guard's one line instead. (The
+        # warnings filter is process-wide for these microseconds; only viser's own kind is kept.)
+        try:
+            with warnings.catch_warnings(record=True) as heard:
+                warnings.simplefilter("always")
+                decoded = original(klass, message)
+        except Exception as exc:
+            return Undecodable(message, exc)
+        mismatch = [w for w in heard if "does not match annotation" in str(w.message)]
+        for w in heard:
+            if w not in mismatch:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return Undecodable(message, str(mismatch[0].message).replace("typing.", "")) if mismatch else decoded
+
+    deserialize._vmc_guarded = True
+    cls.deserialize = classmethod(deserialize)
 
 
 def _is_number(v) -> bool:
@@ -94,6 +145,7 @@ class MessageGuard:
         self._last, self._waiting, self._window, self._cut = {}, {}, {}, set()
         # viser hands every incoming message to the server's handlers and to the client's own
         # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
+        decode_or_refuse()
         ws = server._websock_server
         ws._handle_incoming_message = self._wrap(ws._handle_incoming_message, tell=True)
         ws.on_client_connect(self._guard_client)
@@ -106,6 +158,13 @@ class MessageGuard:
             if tell and self._flooding(client_id):
                 return
             if client_id in self._cut:
+                return
+            if isinstance(message, Undecodable):
+                if tell:  # once a traceback in the server log: one line there, and in the page
+                    self.refused += 1
+                    line = f"refused a client's input: {message.reason}"
+                    print(f"vmc app: client {client_id}: {line}", file=sys.stderr, flush=True)
+                    self.on_refused(line)
                 return
             if isinstance(message, GUARDED):
                 try:

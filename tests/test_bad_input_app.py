@@ -156,12 +156,22 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
             assert "may change only an element's value" in heard[-1]
         client.send("GuiUpdateMessage", uuid=["not", "text"], updates={"value": 1})
         sent += 1
-        # (a position of text never reaches the app: viser's decoder closes that connection)
         for position in ([0.3, 0.1], [float("nan"), 0, 0], [float("inf"), 0, 0]):
             client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0], position=position)
             sent += 1
         _settle(app, before + sent)
-        assert all("position takes 3 finite numbers" in line for line in heard[-3:]), heard[-3:]
+        assert "[0.3, 0.1] does not match" in heard[-3]  # viser's decoder sees the wrong length
+        assert all("position takes 3 finite numbers" in line for line in heard[-2:]), heard[-2:]
+        # what viser's own decoder cannot read (once a traceback, and the connection closed)
+        for position in ("0.3,0,0.1", ["a", "b", "c"]):
+            client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0], position=position)
+            sent += 1
+            _settle(app, before + sent)
+            assert "TransformControlsUpdateMessage that does not decode" in heard[-1] and "\n" not in heard[-1]
+        client.send("NoSuchMessage", x=1)
+        sent += 1
+        _settle(app, before + sent)
+        assert "a NoSuchMessage that does not decode (no such message type)" in heard[-1]
         # accepted values reached the panel's callbacks: σ initial is the session's 2.5, the seed 2
         assert wait_until(lambda: app.session.snapshot().schedules.sigma.initial == 2.5, 10)
         assert wait_until(lambda: app.session.snapshot().seed == 2, 10)
@@ -173,7 +183,7 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         assert panel.error.startswith("refused a client's input: ") and "\n" not in panel.error
         assert len(panel.error) <= 300
         counted = app.guard.refused + app.guard.accepted - before
-        refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3 + 1
+        refused = sum(not applied for _, _, applied in cases) + 2 + 1 + 3 + 3 + 1
         print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
         assert counted == sent
         # and the page keeps working: a valid nudge moves camera 2 by what was accepted
