@@ -618,16 +618,21 @@ def progress_line(snap) -> str:
     steps, gross, corrected = snap.history
     arm = f"{snap.robot}, seed {snap.seed}" + (", last segment extended" if snap.extended else "")
     if len(steps):
-        errors = (f"error {gross[-1]:.4f} after the gross move, {corrected[-1]:.4f} after 1 correction "
+        errors = (f"error {_figure(gross[-1])} after the gross move, {_figure(corrected[-1])} after 1 correction "
                   f"(at step {int(steps[-1])})")
     else:
         errors = "no error measured yet"
     return f"{head} · {state}  \n{errors} · {arm}"
 
 
+def _figure(x: float) -> str:
+    """An error for the page: four decimals, or words for a value that is not finite (divergence)."""
+    return f"{x:.4f}" if math.isfinite(x) else "not finite (diverged)"
+
+
 def reach_text(reach: Reach | None) -> str:
     if reach is None:
         return "The target is not seen by both cameras: nothing to reach for."
     where = "inside the work space" if reach.inside_workspace else "**outside the work space** (the map was not trained there)"
-    return (f"Winner node **{reach.winner}** · remaining distance {reach.errors[-1]:.4f} "
-            f"(gross move {reach.errors[0]:.4f}) · target {where}")
+    return (f"Winner node **{reach.winner}** · remaining distance {_figure(reach.errors[-1])} "
+            f"(gross move {_figure(reach.errors[0])}) · target {where}")

@@ -41,7 +41,7 @@ from vmc.schedules import SCHEDULE_NAMES as SCHEDULE_FIELDS
 from .guard import bounded
 from .history import ErrorHistory
 from .learner_link import LearnerLink
-from .trainer import evaluation
+from .trainer import evaluation, not_finite
 
 ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
 SEED_MAX = 2**32 - 1
@@ -671,8 +671,16 @@ class Session:
         self._driver.evaluate()
 
     def _evaluate(self, learner: Learner) -> None:
-        """The driver's evaluation hook: a point of the error plot (vmc.protocol.Driver)."""
-        self.history.add(*evaluation(learner, self.eval_targets))
+        """The driver's evaluation hook: a point of the error plot (vmc.protocol.Driver). A point that
+        is not finite is divergence: not plotted, learning stops and the message line says so."""
+        point = evaluation(learner, self.eval_targets)
+        problem = not_finite(learner, point)
+        if problem is None:
+            self.history.add(*point)
+            return
+        self._driver.error, self._driver.stopped = problem, True
+        self._running = False
+        self._message = f"learning stopped: {problem}"
 
     def _rate(self) -> float:
         if not self._running or len(self._done) < 2:

@@ -32,6 +32,7 @@ learner's own evaluation generators, and travel with the state; so do the plan's
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import subprocess
@@ -105,7 +106,12 @@ def _train(conn, learner, epoch: int, run: dict, live_state, timing: dict):
         last_publish = time.perf_counter()
 
     def evaluate(lrn) -> None:
-        news.append(("eval",) + evaluation(lrn, run["eval_targets"]))
+        point = evaluation(lrn, run["eval_targets"])
+        problem = not_finite(lrn, point)
+        if problem:  # a diverged learner's figures are no figures: the run stops and says so
+            driver.error, driver.stopped = problem, True
+            return
+        news.append(("eval",) + point)
         publish("tick")
 
     driver = Driver(learner, run["plan"], evaluate=evaluate, stop_on_divergence=True,
@@ -145,6 +151,15 @@ def evaluation(learner, n_targets: int) -> tuple[int, float, float]:
 
     err = positioning_error(learner, n_targets, corrections=1)[0]
     return learner.t, float(err[0]), float(err[1])
+
+
+def not_finite(learner, point) -> str | None:
+    """The divergence line for an evaluation (step, gross, corrected) that is NaN or infinite, else None."""
+    step, gross, corrected = point
+    if math.isfinite(gross) and math.isfinite(corrected):
+        return None
+    return (f"learning diverged (seed {learner.config.seeds[0]} at step {step}): the positioning error is not "
+            f"finite ({gross:g} after the gross move, {corrected:g} after 1 correction)")
 
 
 def cpu_seconds(pid: int) -> float:

@@ -491,8 +491,14 @@ def cmd_curve(args) -> int:
     if args.shift_at is not None:
         from .variants import change_from_args, curve_with_change
 
-        written = curve_with_change(config, change_from_args(args, args.steps), args, Progress("curve", not args.quiet))
+        results = []
+        written = curve_with_change(config, change_from_args(args, args.steps), args, Progress("curve", not args.quiet),
+                                    results)
         print("wrote " + ", ".join(written))
+        diverged = results[0].curve.divergence()
+        if diverged is not None:
+            print(f"vmc: error: {diverged}", file=sys.stderr)
+            return 1
         return 0
     learner = Learner(config)
     curve = run_curve(config, steps=args.steps, extend_at=extend_at, eval_every=args.eval_every,
@@ -507,17 +513,16 @@ def cmd_curve(args) -> int:
                  f"σ' {sigma_out.initial:g} → {sigma_out.final:g}")
         written.append(_written(png, lambda p: plot_curve(curve, p, title=title)))
     print(curve.summary())
-    if args.save_final is not None:
+    diverged = curve.divergence()  # the learner's guard stopped a seed, or its errors are NaN or infinite
+    if args.save_final is not None and diverged is None:
         from .persistence import save_learner
 
-        if learner.diverged.any():  # never write a broken map (nor over a good one)
-            print("wrote " + ", ".join(written))
-            idx = learner.diverged.nonzero()[0]
-            where = ", ".join(f"seed {config.seeds[i]} at step {learner.diverged_at[i]}" for i in idx)
-            print(f"vmc: error: learning diverged ({where}); not saving {args.save_final}", file=sys.stderr)
-            return 1
         written.append(str(save_learner(learner, args.save_final)))
     print("wrote " + ", ".join(written))
+    if diverged is not None:  # never write a broken map (nor over a good one); status 1, as for a failure
+        unsaved = "" if args.save_final is None else f"; not saving {args.save_final}"
+        print(f"vmc: error: {diverged}{unsaved}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -595,6 +600,10 @@ def cmd_compare(args) -> int:
     print(table(results))
     print("wrote " + ", ".join(os.path.join(out, f) for f in
                                ("compare.csv", "compare.md") + (() if args.no_plot else ("compare.png",))))
+    diverged = [f"{r.name}: {r.curve.divergence()}" for r in results if r.curve.divergence()]
+    if diverged:
+        print(f"vmc: error: {'; '.join(diverged)}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -105,8 +105,29 @@ class Curve:
             points.append((f"{final} (final)", self.errors[-1]))
         return points
 
+    def diverged(self) -> dict[int, int]:
+        """seed -> the first step at which it diverged: its learning stopped (the learner's guard), or
+        an error measured there is NaN or infinite (its figures from then on mean nothing)."""
+        out = {}
+        bad = ~np.isfinite(self.errors).all(axis=2)  # (E, K)
+        for k, seed in enumerate(self.seeds):
+            steps = [int(self.step[i]) for i in np.flatnonzero(bad[:, k])[:1]]
+            if self.diverged_at is not None and self.diverged_at[k] >= 0:
+                steps.append(int(self.diverged_at[k]))
+            if steps:
+                out[int(seed)] = min(steps)
+        return out
+
+    def divergence(self) -> str | None:
+        """One line naming the seeds that diverged and where (as vmc.DivergenceError does), or None."""
+        diverged = self.diverged()
+        if not diverged:
+            return None
+        return "learning diverged (" + ", ".join(f"seed {s} at step {t}" for s, t in diverged.items()) + ")"
+
     def summary(self) -> str:
-        """A plain-text table: median [min, max] over seeds at the key steps."""
+        """A plain-text table: median [min, max] over seeds at the key steps (of the finite errors:
+        a seed whose error is NaN or infinite is named below the table as diverged)."""
         header = f"{'step':>18}" + "".join(f"  {'error ' + n + ': median [min, max]':>29}" for n in ERROR_NAMES)
         length = self.workspace_length
         lines = [f"positioning error over {len(self.seeds)} seed(s) (length units; work space {length:.4g} long)",
@@ -114,16 +135,18 @@ class Curve:
         with warnings.catch_warnings():  # all-NaN columns stay NaN in the table
             warnings.simplefilter("ignore", RuntimeWarning)
             for label, e in self.key_points():
+                e = np.where(np.isfinite(e), e, np.nan)
                 cells = "".join(f"  {np.nanmedian(e[:, j]):9.5f} [{np.nanmin(e[:, j]):8.5f}, {np.nanmax(e[:, j]):8.5f}]"
-                                for j in range(3))
+                                if np.isfinite(e[:, j]).any() else f"  {'diverged (not finite)':>29}" for j in range(3))
                 lines.append(f"{label:>18}{cells}")
         if self.diverged_at is not None and max(self.diverged_at) >= 0:
             lines.append("diverged (stopped learning): " + ", ".join(
                 f"seed {s} at step {d}" for s, d in zip(self.seeds, self.diverged_at) if d >= 0))
-        unseen = np.isnan(self.errors).any(axis=(0, 2))
-        if unseen.any():
-            lines.append(f"note: seed(s) {[s for s, u in zip(self.seeds, unseen) if u]} gave NaN in some evaluations "
-                         "(the cameras lost the end effector); the statistics above leave those out")
+        bad = ~np.isfinite(self.errors).all(axis=2)
+        if bad.any():
+            lines.append("diverged (error not finite): " + ", ".join(
+                f"seed {s} from step {int(self.step[np.flatnonzero(bad[:, k])[0]])}"
+                for k, s in enumerate(self.seeds) if bad[:, k].any()) + "; the table leaves those values out")
         at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
         if at6000 is not None:
             limit = 0.01 * length / BOOK_LENGTH  # 0.01 for the book's box, scaled with the work space

@@ -252,6 +252,9 @@ def table(results: Sequence[VariantResult], command: str = "", column: int = 1) 
     notes = []
     for r in results:
         K = len(r.curve.seeds)
+        if not np.all(np.isfinite(r.curve.errors)):  # NaN figures are none: where it diverged instead
+            lines.append(f"| {r.name} | {r.curve.divergence()} |" + " — |" * (7 if has_change else 4))
+            continue
         reach = " | ".join(_movements_cell(r.curve, level, column) for level in (0.01, 0.003))
         div = [s for s, d in zip(r.curve.seeds, r.curve.diverged_at or ()) if d >= 0]
         if div:
@@ -382,9 +385,10 @@ def change_from_args(args, steps: int) -> Change | None:
     return Change("shift", at, camera=args.shift_camera, shift=parse_shift(args.shift))
 
 
-def curve_with_change(config: Config, change: Change, args, progress=None) -> list[str]:
+def curve_with_change(config: Config, change: Change, args, progress=None, results: list | None = None) -> list[str]:
     """`vmc curve` with a camera shift: curve.csv (the `extended` column marks "after the change"),
-    curve.png, the summary and the recovery; returns the files written."""
+    curve.png, the summary and the recovery; returns the files written (and appends the
+    VariantResult to `results`, if given)."""
     result = run_variant(config, args.steps, change, args.eval_every, eval_targets=args.eval_targets,
                          progress=progress, name=" + ".join(n for n, on in (("relearn", config.relearn), ("rapid", config.rapid)) if on is not None)
                          or "default rule")
@@ -398,4 +402,6 @@ def curve_with_change(config: Config, change: Change, args, progress=None) -> li
         written.append(png)
     print(result.curve.summary().replace("before ext.", "before change").replace("after ext.", "after change"))
     print(table([result]))
+    if results is not None:
+        results.append(result)
     return written
