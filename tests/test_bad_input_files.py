@@ -113,3 +113,16 @@ def test_temporaries_of_a_killed_save_are_swept_at_the_next_save(tmp_path):
     os.utime(other, (time.time() - 3600,) * 2)
     save_learner(learner, tmp_path / "m")
     assert sorted(p.name for p in tmp_path.iterdir()) == [".m.npz.ghi789.tmp", ".other.npz.abc.tmp", "m.npz"]
+
+
+def test_an_origin_at_the_edge_of_floats_is_one_line_without_warnings(capsys, tmp_path):
+    # 1e308 in an origin once overflowed the forward kinematics: 5 RuntimeWarning lines, then a wrong reason
+    links = "".join(f'<link name="l{i}"/>' for i in range(4))
+    joints = "".join(f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+                     f'<origin xyz="{"0 1e308 0.1" if i == 2 else "0 0 0.1"}"/><axis xyz="0 1 0"/>'
+                     f'<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' for i in range(3))
+    path = tmp_path / "big.urdf"
+    path.write_text(f'<robot name="big">{links}{joints}</robot>')
+    code, err = _one_line(["curve", "--out", str(tmp_path / "o"), *QUICK, "--urdf", str(path), "--ee-link", "l3"],
+                          capsys)
+    assert code == 2 and "joint 'j2' origin xyz in" in err and "must lie within ±1e+06, got '0 1e308 0.1'" in err

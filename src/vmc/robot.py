@@ -116,16 +116,21 @@ def _check_numbers(element, what: str, path) -> None:
     for child, attribute, count in _NUMBERS:
         for node in element.findall(child):
             if node.get(attribute) is not None:
-                _numbers(node.get(attribute), count, f"{what} {child} {attribute}", path)
+                _numbers(node.get(attribute), count, f"{what} {child} {attribute}", path, GEOMETRY_LIMIT)
 
 
-def _numbers(text: str, count: int, what: str, path) -> np.ndarray:
+GEOMETRY_LIMIT = 1e6  # |x| of an origin, axis or size: a robot is metres; 1e308 overflowed the forward kinematics
+
+
+def _numbers(text: str, count: int, what: str, path, limit: float = np.inf) -> np.ndarray:
     try:
         values = np.array([float(v) for v in text.split()])
     except ValueError:
         values = np.array([])
     if len(values) != count or not np.all(np.isfinite(values)):
         raise RobotModelError(f"{what} in {path} must be {count} finite number{'s' if count > 1 else ''}, got {text!r}")
+    if np.any(np.abs(values) > limit):
+        raise RobotModelError(f"{what} in {path} must lie within ±{limit:g}, got {text!r}")
     return values
 
 
