@@ -19,6 +19,7 @@ from websockets.sync.client import connect
 from app.outgoing import EMPTY_GLB, LIMIT, glb_is_finite
 from app.server import App
 from helpers import wait_until
+from test_bad_input_app import CAMERA  # what a browser sends first
 from test_browser import browser  # noqa: F401  (the module's Chromium, a fixture)
 
 
@@ -27,11 +28,6 @@ def app():
     app = App(port=0, environment_map=False)
     yield app
     app.close()
-
-
-CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.8, 0.6], "fov": 0.9,
-          "near": 0.01, "far": 100.0, "image_height": 850, "image_width": 1400, "look_at": [0.3, 0.0, 0.1],
-          "up_direction": [0.0, 0.0, 1.0]}
 
 
 class Tab:
