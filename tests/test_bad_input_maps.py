@@ -158,3 +158,9 @@ def test_an_arm_extension_beyond_any_arm_is_refused(good, tmp_path):
     members = _members(good)
     members["header.npy"] = _npy(np.array(json.dumps(header)))
     _refused(_write(tmp_path / "long.npz", members), "arm extension 1e+200")
+
+
+def test_an_npy_type_numpy_does_not_have_is_refused(good, tmp_path):
+    members = _members(good)
+    members["state/w.npy"] = members["state/w.npy"].replace(b"'<f8'", b"'<u3'", 1)  # once a TypeError
+    _refused(_write(tmp_path / "u3.npz", members), "member 'state/w.npy' has a malformed .npy header")

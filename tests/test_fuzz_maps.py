@@ -26,7 +26,7 @@ def original(tmp_path_factory):
 def _same(a, b) -> bool:
     (ha, ua, xa), (hb, ub, xb) = a, b
     return ha == hb and ua == ub and xa.keys() == xb.keys() and all(
-        xa[k].dtype == xb[k].dtype and np.array_equal(xa[k], xb[k]) for k in xa)
+        xa[k].dtype == xb[k].dtype and np.array_equal(xa[k], xb[k], equal_nan=xa[k].dtype.kind == "f") for k in xa)
 
 
 def _structure(data: bytes) -> np.ndarray:

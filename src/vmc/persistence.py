@@ -57,7 +57,8 @@ SUFFIX = ".npz"
 # The learner's state: arrays with a leading network axis K, the step count and the generators.
 CORE_STATE = ("w", "theta", "A", "metric", "guard_count", "unseen_count", "diverged_at")
 # Learner attributes that are not state: rebuilt from the configuration, or saved on their own.
-_NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_k", "_d2", "K", "N", "L"}
+_NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_k", "_d2", "K", "N", "L",
+              "_rates", "_scales"}  # (the last two: scratch the rule fills before each use, np.empty until then)
 # State added after map format 1 began: a map without it starts from the fresh learner's value.
 # (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map.)
 _LATER_STATE = ("relearn.past_",)
@@ -503,7 +504,10 @@ class MapArchive:
             match = None
         if match is None:
             raise self.corrupted(f"member {info.filename!r} has a malformed .npy header")
-        dtype = np.dtype(match["descr"])
+        try:
+            dtype = np.dtype(match["descr"])  # the pattern lets through sizes numpy has no type for ('<u3138')
+        except (TypeError, ValueError):
+            raise self.corrupted(f"member {info.filename!r} has a malformed .npy header") from None
         shape = tuple(int(n) for n in match["shape"].replace(" ", "").split(",") if n)
         offset = start + length
         if math.prod(shape) * dtype.itemsize != info.file_size - offset:
