@@ -17,8 +17,8 @@ tab, broadcast or to one client, and any recording) becomes bytes, and looks at 
 A message that needs nothing is passed on as it is (no copy); one that needs a repair is copied,
 so that viser's and the caller's objects stay as they were. `OUTGOING.replaced` counts the
 repaired sends; `on_replaced(line)` hears one line per kind of message and element the first
-time (the server log), never a traceback. The writers (scene, panel) say in the page what they cannot show; this
-is the guarantee behind them.
+time (the server log), never a traceback. The writers (scene, panel) say in the page what they
+cannot show; this is the guarantee behind them.
 """
 
 from __future__ import annotations
@@ -50,13 +50,21 @@ EMPTY_GLB = _empty_glb()
 
 
 def glb_is_finite(data: bytes) -> bool:
-    """False if `data` is a glTF binary whose JSON chunk holds NaN or ±Infinity (or does not parse)."""
+    """False if `data` is a glTF binary whose JSON chunk holds NaN, ±Infinity or a number beyond a
+    double (1e400, which a parser reads as infinity), or does not parse."""
     try:
         length, kind = struct.unpack_from("<I4s", data, 12)
         if kind != b"JSON":
             return False
         bad = []
-        json.loads(bytes(data[20:20 + length]), parse_constant=bad.append)
+
+        def number(text: str) -> float:
+            x = float(text)
+            if not math.isfinite(x):
+                bad.append(text)
+            return x
+
+        json.loads(bytes(data[20:20 + length]), parse_constant=bad.append, parse_float=number)
         return not bad
     except (struct.error, ValueError, RecursionError):
         return False
@@ -65,8 +73,9 @@ def glb_is_finite(data: bytes) -> bool:
 class _Repair:
     """One pass over one message: the repaired value, and whether anything changed."""
 
-    def __init__(self):
+    def __init__(self, plot_data: bool = False):
         self.count = 0
+        self.plot_data = plot_data  # a message of a uPlot element: its "data" are the plot's
 
     def number(self, x: float, plot: bool):
         if (math.isfinite(x) and abs(x) <= LIMIT) or (plot and math.isnan(x)):
@@ -138,8 +147,6 @@ class _Repair:
             return out
         return v
 
-    plot_data = False  # set for a message of a uPlot element: its "data" are the plot's
-
 
 class FiniteOutgoing:
     """Installed once per process in `Message.as_serializable_dict` (see the module's docstring)."""
@@ -151,9 +158,8 @@ class FiniteOutgoing:
         self._plots: set[str] = set()  # uuids of uPlot elements
 
     def _repair(self, message) -> tuple[object, int]:
-        repair = _Repair()
-        repair.plot_data = isinstance(message, _messages.GuiUplotMessage) or (
-            isinstance(message, _messages.GuiUpdateMessage) and message.uuid in self._plots)
+        repair = _Repair(isinstance(message, _messages.GuiUplotMessage) or (
+            isinstance(message, _messages.GuiUpdateMessage) and message.uuid in self._plots))
         out = repair.value(message)
         return out, repair.count
 

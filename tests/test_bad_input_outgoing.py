@@ -158,7 +158,7 @@ def test_values_written_past_the_app_writers_are_sent_finite(app):
     number.remove()
 
 
-def test_a_poisoned_learner_still_loads_the_page(app):
+def test_a_poisoned_learner_sends_only_finite_numbers(app):
     """A learner whose state, errors and arm went non-finite: nothing non-finite is queued, and the
     page's message line says what the scene does not draw."""
     session = app.session
@@ -181,7 +181,7 @@ def test_a_poisoned_learner_still_loads_the_page(app):
 @pytest.mark.browser
 def test_the_page_loads_with_the_poisoned_state(app, browser):
     if "the arm is not drawn" not in app.panel.error:  # run alone
-        test_a_poisoned_learner_still_loads_the_page(app)
+        test_a_poisoned_learner_sends_only_finite_numbers(app)
     errors = []
     page = browser.new_page(viewport={"width": 1400, "height": 850})
     page.on("pageerror", lambda e: errors.append(str(e)))
