@@ -38,10 +38,10 @@ def _assert_same_state(a: Learner, b: Learner, rtol: float = 1e-12) -> None:
         assert getattr(a, name).tolist() == getattr(b, name).tolist(), name
 
 
-def _assert_same_movement(a: Learner, b: Learner) -> None:
+def _assert_same_movement(a: Learner, b: Learner, rtol: float = 1e-12) -> None:
     assert a.last.winner.tolist() == b.last.winner.tolist()
     for name in ("target", "u", "theta_gross", "v_gross", "theta_final", "v_final"):
-        np.testing.assert_allclose(getattr(b.last, name), getattr(a.last, name), rtol=1e-12, atol=1e-14, err_msg=name)
+        np.testing.assert_allclose(getattr(b.last, name), getattr(a.last, name), rtol=rtol, atol=1e-14, err_msg=name)
 
 
 def _constant(name, value):
@@ -75,7 +75,7 @@ def test_many_steps_draw_the_same_targets_and_leave_the_generators_alike():
     for ga, gb in zip(a.train_rngs + a.eval_rngs, b.train_rngs + b.eval_rngs):
         assert ga.bit_generator.state == gb.bit_generator.state
     _assert_same_state(a, b, rtol=1e-10)  # 20 steps of rounding
-    _assert_same_movement(a, b)
+    _assert_same_movement(a, b, rtol=1e-10)
 
 
 def test_exploration_draws_alike_on_the_redundant_arm():
@@ -124,6 +124,30 @@ def test_evaluation_agrees_with_the_numpy_positioning(monkeypatch):
     p, q = learner.position(u, corrections=2), learner.position(u[:, :100], corrections=2)
     assert p.winner.shape == (2, 300) and p.thetas.shape == (3, 2, 300, 3)
     np.testing.assert_array_equal(p.winner[:, :100], q.winner)
+
+
+def test_compiled_positioning_agrees_in_blocks_and_with_unseen_targets():
+    """Targets are positioned _BLOCK at a time (a short last block, a block with an unseen target)."""
+    from vmc.learner import position
+
+    learner = Learner(Config(seeds=(0, 1)))
+    learner.step(300)
+    u = learner.world.look(learner.config.workspace.sample(np.random.default_rng(6), (2, 333)))
+    u[1, 40] = np.nan  # not seen by a camera: no winner to speak of, nothing to correct by
+    u[0, 70, 2] = np.nan
+    compiled = learner.position(u, corrections=2)
+    plain = position(learner.w, learner.theta, learner.A, u, learner.world.move, 2, learner.metric)
+    np.testing.assert_array_equal(compiled.winner, plain.winner)
+    np.testing.assert_allclose(compiled.thetas, plain.thetas, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.seen, plain.seen, rtol=0, atol=1e-12)
+    assert np.isnan(compiled.seen[:, 1, 40]).all() and np.isfinite(compiled.seen[:, 1, 41]).all()
+    # The compiled sine and cosine (fdlibm's polynomials) against libm's, beyond the reduction's range too.
+    from vmc import kernel
+
+    x = np.concatenate([np.linspace(-40, 40, 20001), [1e6, -3e7, np.pi / 4, -np.pi / 2]])
+    sin, cos = np.array([kernel._sincos(v) for v in x]).T
+    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=4e-16)
+    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=4e-16)
 
 
 def test_what_the_kernel_does_not_cover_runs_the_numpy_rule():

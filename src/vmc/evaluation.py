@@ -23,18 +23,17 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     targets = np.asarray(targets, dtype=float)
     if targets.ndim == 2:
         targets = np.broadcast_to(targets, (learner.K,) + targets.shape)
-    world = learner.world
     if corrections >= 0 and learner._world_kernel_reason() is None:  # compiled (vmc.kernel), all networks in one call
-        _, ends = compiled_kernel().position(learner, world.look(targets), corrections)
-    else:
-        ends = []  # where the end effector really was after each move, (K, M, 3) each
+        return compiled_kernel().errors(learner, targets, corrections)
+    world = learner.world
+    ends = []  # where the end effector really was after each move, (K, M, 3) each
 
-        def move(theta):
-            p = world.arm.forward(theta)
-            ends.append(p)
-            return world.look(p)  # what World.move returns, without computing the arm twice
+    def move(theta):
+        p = world.arm.forward(theta)
+        ends.append(p)
+        return world.look(p)  # what World.move returns, without computing the arm twice
 
-        position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
-        ends = np.stack(ends)
+    position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
+    ends = np.stack(ends)
     dist = np.linalg.norm(ends - targets[None], axis=-1)
     return dist.mean(axis=-1).T

@@ -50,6 +50,39 @@ def world_arrays(world) -> tuple:
     return world._kernel_arrays
 
 
+# sin and cos by fdlibm's polynomials on [-π/4, π/4] after reduction by π/2 (three-part π/2):
+# within an ulp or two of libm for |x| < _SINCOS_LIMIT, twice as fast, and free of branches, so
+# that a loop over many joint angles compiles to vector instructions; libm beyond.
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+_PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21)
+_SINCOS_LIMIT = 1e5
+
+
+@_jit
+def _sincos_reduced(x):
+    """(sin x, cos x) for |x| < _SINCOS_LIMIT (NaN for NaN), without branches."""
+    n = np.rint(x * 0.63661977236758134308)
+    y = ((x - n * _PIO2[0]) - n * _PIO2[1]) - n * _PIO2[2]
+    z = y * y
+    sin = y + y * z * (_S[0] + z * (_S[1] + z * (_S[2] + z * (_S[3] + z * (_S[4] + z * _S[5])))))
+    cos = 1.0 - 0.5 * z + z * z * (_C[0] + z * (_C[1] + z * (_C[2] + z * (_C[3] + z * (_C[4] + z * _C[5])))))
+    q = np.int64(n if n == n else 0.0) & 3  # the quadrant
+    odd = (q & 1) != 0
+    s, c = cos if odd else sin, sin if odd else cos
+    return -s if (q & 2) != 0 else s, -c if ((q + 1) & 2) != 0 else c
+
+
+@_jit
+def _sincos(x):
+    """(sin x, cos x), libm's where |x| is beyond the reduction's range."""
+    if abs(x) < _SINCOS_LIMIT or x != x:
+        return _sincos_reduced(x)
+    return np.sin(x), np.cos(x)
+
+
 @_jit
 def _end_effector(theta, origins, axes, sliding, tip, p):
     """p (3,) <- end-effector position for joint angles theta (L,): the chain applied to the tip."""
@@ -60,7 +93,7 @@ def _end_effector(theta, origins, axes, sliding, tip, p):
         if sliding[j] != 0.0:
             q0, q1, q2 = q0 + theta[j] * a0, q1 + theta[j] * a1, q2 + theta[j] * a2
         else:  # Rodrigues: R q = (a·q) a + cos θ (q - (a·q) a) + sin θ (a × q)
-            c, s = np.cos(theta[j]), np.sin(theta[j])
+            s, c = _sincos(theta[j])
             aq = a0 * q0 + a1 * q1 + a2 * q2
             r0 = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
             r1 = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
@@ -70,6 +103,47 @@ def _end_effector(theta, origins, axes, sliding, tip, p):
         p[0] = o[0, 0] * q0 + o[0, 1] * q1 + o[0, 2] * q2 + o[0, 3]
         p[1] = o[1, 0] * q0 + o[1, 1] * q1 + o[1, 2] * q2 + o[1, 3]
         p[2] = o[2, 0] * q0 + o[2, 1] * q1 + o[2, 2] * q2 + o[2, 3]
+
+
+@_jit
+def _end_effectors(theta, origins, axes, sliding, tip, p):
+    """p (3, B) <- `_end_effector` of the B poses theta (L, B), the loops over poses innermost
+    (vector instructions)."""
+    L, B = theta.shape
+    limited = True
+    for l in range(L):
+        for b in range(B):
+            limited = limited and abs(theta[l, b]) < _SINCOS_LIMIT
+    for b in range(B):
+        p[0, b], p[1, b], p[2, b] = tip[0], tip[1], tip[2]
+    for j in range(L - 1, -1, -1):
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        o = origins[j]
+        t = theta[j]
+        for b in range(B):
+            q0, q1, q2 = p[0, b], p[1, b], p[2, b]
+            if sliding[j] != 0.0:
+                q0, q1, q2 = q0 + t[b] * a0, q1 + t[b] * a1, q2 + t[b] * a2
+            else:
+                s, c = _sincos_reduced(t[b]) if limited else _sincos(t[b])
+                aq = a0 * q0 + a1 * q1 + a2 * q2
+                r0 = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
+                r1 = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
+                r2 = aq * a2 + c * (q2 - aq * a2) + s * (a0 * q1 - a1 * q0)
+                q0, q1, q2 = r0, r1, r2
+            p[0, b] = o[0, 0] * q0 + o[0, 1] * q1 + o[0, 2] * q2 + o[0, 3]
+            p[1, b] = o[1, 0] * q0 + o[1, 1] * q1 + o[1, 2] * q2 + o[1, 3]
+            p[2, b] = o[2, 0] * q0 + o[2, 1] * q1 + o[2, 2] * q2 + o[2, 3]
+
+
+@_jit
+def _see_many(p, cams, v):
+    """v (4, B) <- `_see` of the B points p (3, B)."""
+    for j in range(4):
+        for b in range(p.shape[1]):
+            num = p[0, b] * cams[0, j] + p[1, b] * cams[1, j] + p[2, b] * cams[2, j] + cams[3, j]
+            depth = p[0, b] * cams[0, j + 4] + p[1, b] * cams[1, j + 4] + p[2, b] * cams[2, j + 4] + cams[3, j + 4]
+            v[j, b] = num / depth if depth > 0 else np.nan
 
 
 @_jit
@@ -447,44 +521,82 @@ def _scored_winner(wm, norms, u):
     return s
 
 
+_BLOCK = 32  # targets per pass over the nodes in `_winners`: their running minima fit in registers
+
+
 @_jit
 def _winners(wm, norms, finite_w, u, out):
-    """out (M,) <- the winners of targets u (M, 4): four targets per pass over the nodes.
+    """out (M,) <- the winners of targets u (M, 4), _BLOCK targets per pass over the nodes.
 
     wm (4, N) the metric-weighted nodes, norms (N,) their weighted squared lengths; finite_w
-    whether all are finite (else, and for targets with NaN, the careful one-target loop)."""
+    whether all are finite (else, and for blocks with a NaN target, the careful one-target loop).
+    The inner loop runs over the block's targets, so that it compiles to vector instructions.
+    """
     M, N = u.shape[0], norms.shape[0]
-    for i in range(0, M, 4):
-        ok = finite_w and i + 4 <= M
-        if ok:
-            for b in range(4):
-                for j in range(4):
-                    ok = ok and np.isfinite(u[i + b, j])
+    a0, a1, a2, a3 = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+    best, s = np.empty(_BLOCK), np.empty(_BLOCK, dtype=np.int64)
+    for i0 in range(0, M, _BLOCK):
+        nb = min(_BLOCK, M - i0)
+        ok = finite_w
+        for b in range(nb):
+            for j in range(4):
+                ok = ok and np.isfinite(u[i0 + b, j])
         if not ok:
-            for b in range(i, min(i + 4, M)):
+            for b in range(i0, i0 + nb):
                 out[b] = _scored_winner(wm, norms, u[b])
             continue
-        a00, a01, a02, a03 = 2.0 * u[i, 0], 2.0 * u[i, 1], 2.0 * u[i, 2], 2.0 * u[i, 3]
-        a10, a11, a12, a13 = 2.0 * u[i + 1, 0], 2.0 * u[i + 1, 1], 2.0 * u[i + 1, 2], 2.0 * u[i + 1, 3]
-        a20, a21, a22, a23 = 2.0 * u[i + 2, 0], 2.0 * u[i + 2, 1], 2.0 * u[i + 2, 2], 2.0 * u[i + 2, 3]
-        a30, a31, a32, a33 = 2.0 * u[i + 3, 0], 2.0 * u[i + 3, 1], 2.0 * u[i + 3, 2], 2.0 * u[i + 3, 3]
-        b0 = b1 = b2 = b3 = np.inf
-        s0 = s1 = s2 = s3 = 0
+        for b in range(_BLOCK):
+            i = i0 + b if b < nb else i0  # a short last block repeats its first target
+            a0[b], a1[b], a2[b], a3[b] = 2.0 * u[i, 0], 2.0 * u[i, 1], 2.0 * u[i, 2], 2.0 * u[i, 3]
+            best[b], s[b] = np.inf, 0
         for r in range(N):
             w0, w1, w2, w3, nr = wm[0, r], wm[1, r], wm[2, r], wm[3, r], norms[r]
-            x0 = nr - (a00 * w0 + a01 * w1 + a02 * w2 + a03 * w3)
-            x1 = nr - (a10 * w0 + a11 * w1 + a12 * w2 + a13 * w3)
-            x2 = nr - (a20 * w0 + a21 * w1 + a22 * w2 + a23 * w3)
-            x3 = nr - (a30 * w0 + a31 * w1 + a32 * w2 + a33 * w3)
-            if x0 < b0:
-                b0, s0 = x0, r
-            if x1 < b1:
-                b1, s1 = x1, r
-            if x2 < b2:
-                b2, s2 = x2, r
-            if x3 < b3:
-                b3, s3 = x3, r
-        out[i], out[i + 1], out[i + 2], out[i + 3] = s0, s1, s2, s3
+            for b in range(_BLOCK):
+                x = nr - (a0[b] * w0 + a1[b] * w1 + a2[b] * w2 + a3[b] * w3)
+                lower = x < best[b]  # strict: the first minimum, as argmin
+                best[b] = x if lower else best[b]
+                s[b] = r if lower else s[b]
+        for b in range(nb):
+            out[i0 + b] = s[b]
+
+
+@_jit
+def _weighted_nodes(w, metric, wm, norms):
+    """wm (4, N) <- M w_r, norms (N,) <- |w_r|²_M for one network's nodes w (N, 4); returns whether all are finite."""
+    finite = True
+    for r in range(w.shape[0]):
+        acc = 0.0
+        for j in range(4):
+            wm[j, r] = w[r, j] * metric[j]
+            acc += wm[j, r] * w[r, j]
+        norms[r] = acc
+        finite = finite and np.isfinite(acc)
+    return finite
+
+
+@_jit
+def _moves(w, theta, A, u, winner, i0, nb, origins, axes, sliding, tip, cams, th, p, v):
+    """The gross move θ = θ_s + A_s (u - w_s) and the corrective moves θ += A_s (u - v) of one
+    network (w (N, 4), theta (N, L), A (N, L, 4)) for its targets i0 .. i0 + nb - 1 seen at u
+    (M, 4) with winners (M,), all of a block at once: th (C + 1, L, B) the joint angles, p
+    (C + 1, 3, B) where the end effector went [ground truth], v (C + 1, 4, B) where the cameras
+    saw it. B = _BLOCK; a short block repeats its first target."""
+    C, L = th.shape[0] - 1, th.shape[1]
+    for c in range(C + 1):
+        for b in range(_BLOCK):
+            i = i0 + b if b < nb else i0
+            r = winner[i]
+            # Where the cameras did not see the end effector, there is nothing to correct by.
+            seen = c == 0 or (np.isfinite(v[c - 1, 0, b]) and np.isfinite(v[c - 1, 1, b])
+                              and np.isfinite(v[c - 1, 2, b]) and np.isfinite(v[c - 1, 3, b]))
+            for l in range(L):
+                acc = 0.0
+                if seen:
+                    for j in range(4):
+                        acc += A[r, l, j] * (u[i, j] - (w[r, j] if c == 0 else v[c - 1, j, b]))
+                th[c, l, b] = (theta[r, l] if c == 0 else th[c - 1, l, b]) + acc
+        _end_effectors(th[c], origins, axes, sliding, tip, p[c])
+        _see_many(p[c], cams, v[c])
 
 
 @_jit
@@ -498,43 +610,50 @@ def reach_many(w, theta, A, metric, u, corrections, origins, axes, sliding, tip,
     """
     K, M = u.shape[0], u.shape[1]
     N, L = w.shape[1], theta.shape[2]
-    wm = np.empty((4, N))
-    norms = np.empty(N)
-    th = np.empty(L)
-    v = np.empty(4)
-    p = np.empty(3)
+    wm, norms = np.empty((4, N)), np.empty(N)
+    th, p, v = np.empty((corrections + 1, L, _BLOCK)), np.empty((corrections + 1, 3, _BLOCK)), \
+        np.empty((corrections + 1, 4, _BLOCK))
     for k in range(K):
-        finite_w = True
-        for r in range(N):
-            acc = 0.0
-            for j in range(4):
-                wm[j, r] = w[k, r, j] * metric[k, j]
-                acc += wm[j, r] * w[k, r, j]
-            norms[r] = acc
-            finite_w = finite_w and np.isfinite(acc)
-        _winners(wm, norms, finite_w, u[k], winner[k])
-        for i in range(M):
-            s = winner[k, i]
-            for l in range(L):
-                acc = 0.0
-                for j in range(4):
-                    acc += A[k, s, l, j] * (u[k, i, j] - w[k, s, j])
-                th[l] = theta[k, s, l] + acc
+        _winners(wm, norms, _weighted_nodes(w[k], metric[k], wm, norms), u[k], winner[k])
+        for i0 in range(0, M, _BLOCK):
+            nb = min(_BLOCK, M - i0)
+            _moves(w[k], theta[k], A[k], u[k], winner[k], i0, nb, origins, axes, sliding, tip, cams, th, p, v)
             for c in range(corrections + 1):
-                if c > 0:  # where the cameras did not see the end effector, there is nothing to correct by
-                    finite = True
-                    for j in range(4):
-                        finite = finite and np.isfinite(v[j])
-                    if finite:
-                        for l in range(L):
-                            acc = 0.0
-                            for j in range(4):
-                                acc += A[k, s, l, j] * (u[k, i, j] - v[j])
-                            th[l] += acc
-                _move(th, origins, axes, sliding, tip, cams, p, v)
-                thetas[c, k, i] = th
-                seen[c, k, i] = v
-                ends[c, k, i] = p
+                for b in range(nb):
+                    thetas[c, k, i0 + b] = th[c, :, b]
+                    seen[c, k, i0 + b] = v[c, :, b]
+                    ends[c, k, i0 + b] = p[c, :, b]
+
+
+@_jit
+def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sliding, tip, cams, errors):
+    """errors (K, C + 1) <- mean distance end effector - target over the targets (K, M, 3) after
+    the gross move and after each correction (vmc.evaluation.positioning_error), compiled.
+
+    The learner's side sees the targets only through `_see` and the arm only through `_move`;
+    the distances are ground truth, for the evaluation.
+    """
+    K, M = targets.shape[0], targets.shape[1]
+    N, L = w.shape[1], theta.shape[2]
+    wm, norms = np.empty((4, N)), np.empty(N)
+    u, winner = np.empty((M, 4)), np.empty(M, dtype=np.int64)
+    th, p, v = np.empty((corrections + 1, L, _BLOCK)), np.empty((corrections + 1, 3, _BLOCK)), \
+        np.empty((corrections + 1, 4, _BLOCK))
+    for k in range(K):
+        for i in range(M):
+            _see(targets[k, i], cams, u[i])
+        _winners(wm, norms, _weighted_nodes(w[k], metric[k], wm, norms), u, winner)
+        errors[k, :] = 0.0
+        for i0 in range(0, M, _BLOCK):
+            nb = min(_BLOCK, M - i0)
+            _moves(w[k], theta[k], A[k], u, winner, i0, nb, origins, axes, sliding, tip, cams, th, p, v)
+            for c in range(corrections + 1):
+                for b in range(nb):
+                    x = targets[k, i0 + b]
+                    errors[k, c] += np.sqrt((p[c, 0, b] - x[0]) ** 2 + (p[c, 1, b] - x[1]) ** 2
+                                            + (p[c, 2, b] - x[2]) ** 2)
+        for c in range(corrections + 1):
+            errors[k, c] /= M
 
 
 # --- the glue: what vmc.learner calls ---------------------------------------------------------------
@@ -602,3 +721,12 @@ def position(learner, u: np.ndarray, corrections: int, network: slice | None = N
         np.empty((corrections + 1, K, M, 3))
     reach_many(w, theta, A, metric, u, int(corrections), *world_arrays(learner.world), winner, thetas, seen, ends)
     return (winner, thetas, seen), ends
+
+
+def errors(learner, targets: np.ndarray, corrections: int) -> np.ndarray:
+    """`vmc.evaluation.positioning_error` for the learner's own world, compiled: (K, C + 1)."""
+    targets = np.ascontiguousarray(targets, dtype=float)
+    out = np.empty((targets.shape[0], corrections + 1))
+    position_errors(learner.w, learner.theta, learner.A, learner.metric, targets, int(corrections),
+                    *world_arrays(learner.world), out)
+    return out
