@@ -354,58 +354,71 @@ def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, dive
     return s, seen and active, a_ok and active, active
 
 
+# Weights ε h below this are left out of steps 6 and 8: such a node would move by less than the
+# rounding error of its own distance to the estimate (x* - x_r), and skipping it spares most of
+# a late step's work (and the slow arithmetic of subnormal numbers, which h reaches far away).
+_NEGLIGIBLE = 2.0 ** -53
+
+
 @_jit
-def _neighbourhood_table(schedules, t0, n, size):
-    """(n, 2, D): ε h and ε' h' of step t0 + i at squared lattice distance d = 0 .. D - 1, as
-    `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0.
-    The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of vmc.config.Schedule."""
-    table = np.empty((n, 2, size))
+def _neighbourhood_row(schedules, t, row):
+    """row (2, D) <- ε h and ε' h' of step t at squared lattice distance d = 0 .. D - 1, as
+    `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0;
+    0 where below _NEGLIGIBLE. The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of
+    vmc.config.Schedule (schedules (4, 3): initial, final, t_max of ε, ε', σ, σ')."""
+    size = row.shape[1]
     value = np.empty(4)
-    for i in range(n):
-        t = float(t0 + i)
-        for q in range(4):
-            initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
-            value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
-        for row in range(2):
-            eps, sigma = value[row], value[row + 2]
-            if sigma > 0:
-                # exp(d · rate) exactly every 8th d, times exp(rate) in between (8 roundings at most).
-                rate = -0.5 / (sigma * sigma)
-                q = np.exp(rate)
-                h = 1.0
-                for d in range(size):
-                    h = np.exp(d * rate) if d % 8 == 0 else h * q
-                    table[i, row, d] = h * eps
-            else:
-                for d in range(size):
-                    table[i, row, d] = eps if d == 0 else 0.0
-    return table
+    for q in range(4):
+        initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
+        value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
+    for which in range(2):
+        eps, sigma = value[which], value[which + 2]
+        if sigma > 0:
+            # exp(d · rate) exactly every 8th d, times exp(rate) in between (8 roundings at most).
+            rate = -0.5 / (sigma * sigma)
+            q = np.exp(rate)
+            h = 1.0
+            for d in range(size):
+                h = np.exp(d * rate) if d % 8 == 0 else h * q
+                row[which, d] = h * eps if h * eps >= _NEGLIGIBLE else 0.0
+        else:
+            for d in range(size):
+                row[which, d] = eps if d == 0 else 0.0
 
 
 @_jit
 def _update(k, s, w, theta, A, table_i, d2i, u, t_star, A_star, learn_w, learn_theta, learn_A):
     """Steps 6 and 8: w_r += ε h_rs (u - w_r), θ_r += ε' h'_rs (θ* - θ_r), A_r += ε' h'_rs (A* - A_r).
 
-    A node whose weight is 0 (h underflows far from the winner late in learning, or the guard
-    masked the update) would not change (x + 0·(y - x) = x for finite state): it is skipped.
+    A node whose weight is 0 (negligible far from the winner late in learning, or the guard
+    masked the update) would not change: it is skipped.
     """
     N, L = theta.shape[1], theta.shape[2]
+    wk, tk, Ak = w[k], theta[k], A[k]
+    u0, u1, u2, u3 = u[0], u[1], u[2], u[3]
+    ds = d2i[s]
     for r in range(N):
-        idx = d2i[s, r]
+        idx = ds[r]
         h = table_i[0, idx] if learn_w else 0.0
         h_out = table_i[1, idx]
-        h_theta = h_out if learn_theta else 0.0
-        h_A = h_out if learn_A else 0.0
         if h != 0.0:
-            for j in range(4):
-                w[k, r, j] += h * (u[j] - w[k, r, j])
-        if h_theta != 0.0:
-            for l in range(L):
-                theta[k, r, l] += h_theta * (t_star[l] - theta[k, r, l])
-        if h_A != 0.0:
-            for l in range(L):
-                for j in range(4):
-                    A[k, r, l, j] += h_A * (A_star[l, j] - A[k, r, l, j])
+            wr = wk[r]
+            wr[0] += h * (u0 - wr[0])
+            wr[1] += h * (u1 - wr[1])
+            wr[2] += h * (u2 - wr[2])
+            wr[3] += h * (u3 - wr[3])
+        if h_out != 0.0:
+            if learn_theta:
+                tr = tk[r]
+                for l in range(L):
+                    tr[l] += h_out * (t_star[l] - tr[l])
+            if learn_A:
+                for l in range(L):
+                    a, b = Ak[r, l], A_star[l]
+                    a[0] += h_out * (b[0] - a[0])
+                    a[1] += h_out * (b[1] - a[1])
+                    a[2] += h_out * (b[2] - a[2])
+                    a[3] += h_out * (b[3] - a[3])
 
 
 @_jit
@@ -415,20 +428,21 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
 
     schedules (4, 3): (initial, final, t_max) of ε, ε', σ, σ'; d2i (N, N) the squared lattice
     distances as integers, all below d2_size. last (K, 12 + 2L) and last_s (K,) get the last step's movement
-    (`_estimates`).
+    (`_estimates`). Step by step, each network in turn (they are independent: exactly lockstep).
     """
     n, K = targets.shape[0], targets.shape[1]
     L = theta.shape[2]
-    table = _neighbourhood_table(schedules, t0, n, d2_size)
-    for k in range(K):
-        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                              np.empty(L), np.empty(3))
-        A_star = np.empty((L, 4))
-        for i in range(n):
+    table = np.empty((2, d2_size))
+    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                          np.empty(L), np.empty(3))
+    A_star = np.empty((L, 4))
+    for i in range(n):
+        _neighbourhood_row(schedules, float(t0 + i), table)
+        for k in range(K):
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
-            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
 
 
 @_jit
@@ -440,14 +454,15 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
     last_P (K, L, L) gets the last step's null-space projectors."""
     n, K = targets.shape[0], targets.shape[1]
     N, L = theta.shape[1], theta.shape[2]
-    table = _neighbourhood_table(schedules, t0, n, d2_size)
-    for k in range(K):
-        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                              np.empty(L), np.empty(3))
-        A_star = np.empty((L, 4))
-        B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
-        d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
-        for i in range(n):
+    table = np.empty((2, d2_size))
+    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                          np.empty(L), np.empty(3))
+    A_star = np.empty((L, 4))
+    B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
+    d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
+    for i in range(n):
+        _neighbourhood_row(schedules, float(t0 + i), table)
+        for k in range(K):
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
@@ -493,15 +508,17 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
                 for l in range(L):
                     t_star[l] -= midrange_gain * g[l]
             last_P[k] = P
-            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
             # Step 8 for B, with the A update's weights (a zero weight changes nothing: skipped).
             if learn_A:
+                Bk, ds = B[k], d2i[s]
                 for r in range(N):
-                    h_A = table[i, 1, d2i[s, r]]
+                    h_A = table[1, ds[r]]
                     if h_A != 0.0:
+                        Br = Bk[r]
                         for a in range(4):
                             for l in range(L):
-                                B[k, r, a, l] += h_A * (B_star[a, l] - B[k, r, a, l])
+                                Br[a, l] += h_A * (B_star[a, l] - Br[a, l])
 
 
 # --- using the learned maps (evaluation) ----------------------------------------------------------
