@@ -18,6 +18,8 @@ import tempfile
 import time
 from typing import Callable
 
+import numpy as np
+
 from .config import Config
 from .evaluation import positioning_error
 from .experiments import run_curve
@@ -44,16 +46,41 @@ class _NumpyRule(Learner):
         super().step(n, kernel=False)
 
 
-def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
-    """Seconds per learning step: n steps, `per_call` steps per call (None: all in one)."""
-    learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
-    per_call = per_call or n
+def _rewinder(learner: Learner) -> Callable[[], None]:
+    """A function that puts `learner` back in its present state: its maps, clock, counters and
+    training generators (and a redundant arm's learned Jacobians and exploration generators)."""
+    arrays = [learner.w, learner.theta, learner.A, learner.guard_count, learner.unseen_count, learner.diverged_at]
+    rngs = list(learner.train_rngs)
+    if learner.redundancy is not None:
+        arrays.append(learner.redundancy.B)
+        rngs += learner.redundancy.rngs
+    saved, states, t = [a.copy() for a in arrays], [g.bit_generator.state for g in rngs], learner.t
 
-    def run():
+    def rewind():
+        for a, b in zip(arrays, saved):
+            np.copyto(a, b)
+        for g, state in zip(rngs, states):
+            g.bit_generator.state = state
+        learner.t = t
+
+    return rewind
+
+
+def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
+    """Seconds per learning step: n steps, `per_call` steps per call (None: all in one), every
+    repeat from the same state (after 20 warm-up steps), for the cost of a compiled step falls as
+    the neighbourhoods shrink. `learner` is left n steps on."""
+    learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
+    rewind = _rewinder(learner)
+    per_call = per_call or n
+    best = float("inf")
+    for _ in range(repeats):
+        rewind()
+        started = _clock()
         for _ in range(n // per_call):
             learner.step(per_call, kernel=kernel)
-
-    return _best(run, repeats) / n
+        best = min(best, _clock() - started)
+    return best / n
 
 
 def _process(args: list[str], repeats: int) -> float:
@@ -66,25 +93,27 @@ def _process(args: list[str], repeats: int) -> float:
 def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]:
     """All benchmark figures, in seconds (per step, per evaluation, per curve, per process)."""
     n = 100 if quick else 2000
+    slow = 50 if quick else 300  # steps of the NumPy rules (10-50 times slower per step)
     repeats = 1 if quick else 3
     curve_steps = 200 if quick else 10_000
-    r: dict[str, float] = {"steps": n, "curve_steps": curve_steps}
+    r: dict[str, float] = {"steps": n, "slow_steps": slow, "curve_steps": curve_steps}
     plain = PlainLearner(seed=0)
 
     def plain_steps():
-        for _ in range(n):
+        for _ in range(slow):
             plain.step()
 
     plain_steps()
-    r["step_plain"] = _best(plain_steps, repeats) / n
+    r["step_plain"] = _best(plain_steps, repeats) / slow
     one, eight, five = Learner(Config()), Learner(Config(seeds=tuple(range(8)))), Learner(Config(arm="arm5"))
     r["step_1"] = _steps(one, n, repeats)
-    r["step_1_each"] = _steps(one, n, repeats, per_call=1)
-    r["step_1_numpy"] = _steps(Learner(Config()), n, repeats, kernel=False)
     r["step_8"] = _steps(eight, n, repeats)
-    r["step_8_numpy"] = _steps(Learner(Config(seeds=tuple(range(8)))), n, repeats, kernel=False)
-    r["step_arm5"] = _steps(five, n, repeats)
-    r["step_arm5_numpy"] = _steps(Learner(Config(arm="arm5")), n, repeats, kernel=False)
+    r["step_arm5"] = _steps(five, n, repeats)  # the same stretch of the schedules as step_1
+    r["step_arm5_book"] = _steps(Learner(Config(arm="arm5", null_space="none")), n, repeats)
+    r["step_1_each"] = _steps(one, slow, repeats, per_call=1)
+    r["step_1_numpy"] = _steps(Learner(Config()), slow, repeats, kernel=False)
+    r["step_8_numpy"] = _steps(Learner(Config(seeds=tuple(range(8)))), slow, repeats, kernel=False)
+    r["step_arm5_numpy"] = _steps(Learner(Config(arm="arm5")), slow, repeats, kernel=False)
     for K, learner in ((1, one), (8, eight)):
         positioning_error(learner, 1000, corrections=2)
         r[f"eval_{K}"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
@@ -121,7 +150,7 @@ def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
                       "load_learner(sys.argv[1]).reach((0.3, 0, 0.1), corrections=2)", path]
         count = 1 if quick else 3
         return {"reach_process": _process(reach, count), "numpy_process": _process(["-c", "import numpy"], count),
-                "reach_yourdfpy_process": _process(full, count)}
+                "reach_yourdfpy_process": _process(full, 1)}
 
 
 def _compile_times() -> dict[str, float]:
@@ -149,7 +178,7 @@ def report(r: dict[str, float]) -> str:
 
     lines = [
         f"CPU time of this process (one BLAS thread), best of repeats; {r['steps']:.0f} learning steps per "
-        f"figure; 3-joint arm and 7x12x4 lattice unless said",
+        f"compiled figure, {r['slow_steps']:.0f} per NumPy one; 3-joint arm and 7x12x4 lattice unless said",
         "",
         "| figure | library | reference (same process) | library / reference | goal |",
         "|---|---|---|---|---|",
@@ -160,6 +189,8 @@ def report(r: dict[str, float]) -> str:
         row("learning step, 8 networks in lockstep (µs)", r["step_8"], us, r["step_1"], "1 network"),
         row("  the library's NumPy rule, 8 networks (µs)", r["step_8_numpy"], us, r["step_1_numpy"], "1 network"),
         row("learning step, 5-joint arm (µs)", r["step_arm5"], us, r["step_1"], "3-joint arm", "≤ 1.5×"),
+        row("  the book's rule on the 5-joint arm, no learned null space (µs)", r["step_arm5_book"], us, r["step_1"],
+            "3-joint arm"),
         row("  the library's NumPy rule, 5-joint arm (µs)", r["step_arm5_numpy"], us, r["step_1_numpy"], "3-joint arm"),
         row("evaluation, 1000 targets, 3 moves, 1 network (ms)", r["eval_1"], ms, r["eval_1_numpy"], "NumPy positioning",
             "≤ 1 ms"),

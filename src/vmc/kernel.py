@@ -61,10 +61,9 @@ _PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.0222662487959
 _SINCOS_LIMIT = 1e5
 
 
-@_jit
 def _sincos_reduced(x):
     """(sin x, cos x) for |x| < _SINCOS_LIMIT (NaN for NaN), without branches."""
-    n = np.rint(x * 0.63661977236758134308)
+    n = (x * 0.63661977236758134308 + 6755399441055744.0) - 6755399441055744.0  # rint (1.5 · 2^52), inlined
     y = ((x - n * _PIO2[0]) - n * _PIO2[1]) - n * _PIO2[2]
     z = y * y
     sin = y + y * z * (_S[0] + z * (_S[1] + z * (_S[2] + z * (_S[3] + z * (_S[4] + z * _S[5])))))
@@ -73,6 +72,10 @@ def _sincos_reduced(x):
     odd = (q & 1) != 0
     s, c = cos if odd else sin, sin if odd else cos
     return -s if (q & 2) != 0 else s, -c if ((q + 1) & 2) != 0 else c
+
+
+_sincos_inline = numba.njit(inline="always", cache=True, nogil=True, error_model="numpy")(_sincos_reduced)
+_sincos_reduced = _jit(_sincos_reduced)
 
 
 @_jit
@@ -118,22 +121,30 @@ def _end_effectors(theta, origins, axes, sliding, tip, p):
         p[0, b], p[1, b], p[2, b] = tip[0], tip[1], tip[2]
     for j in range(L - 1, -1, -1):
         a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
-        o = origins[j]
-        t = theta[j]
+        o00, o01, o02, o03 = origins[j, 0, 0], origins[j, 0, 1], origins[j, 0, 2], origins[j, 0, 3]
+        o10, o11, o12, o13 = origins[j, 1, 0], origins[j, 1, 1], origins[j, 1, 2], origins[j, 1, 3]
+        o20, o21, o22, o23 = origins[j, 2, 0], origins[j, 2, 1], origins[j, 2, 2], origins[j, 2, 3]
+        if sliding[j] != 0.0:
+            for b in range(B):
+                p[0, b] += theta[j, b] * a0
+                p[1, b] += theta[j, b] * a1
+                p[2, b] += theta[j, b] * a2
+        else:
+            for b in range(B):
+                q0, q1, q2 = p[0, b], p[1, b], p[2, b]
+                if limited:
+                    s, c = _sincos_inline(theta[j, b])
+                else:
+                    s, c = _sincos(theta[j, b])
+                aq = a0 * q0 + a1 * q1 + a2 * q2
+                p[0, b] = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
+                p[1, b] = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
+                p[2, b] = aq * a2 + c * (q2 - aq * a2) + s * (a0 * q1 - a1 * q0)
         for b in range(B):
             q0, q1, q2 = p[0, b], p[1, b], p[2, b]
-            if sliding[j] != 0.0:
-                q0, q1, q2 = q0 + t[b] * a0, q1 + t[b] * a1, q2 + t[b] * a2
-            else:
-                s, c = _sincos_reduced(t[b]) if limited else _sincos(t[b])
-                aq = a0 * q0 + a1 * q1 + a2 * q2
-                r0 = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
-                r1 = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
-                r2 = aq * a2 + c * (q2 - aq * a2) + s * (a0 * q1 - a1 * q0)
-                q0, q1, q2 = r0, r1, r2
-            p[0, b] = o[0, 0] * q0 + o[0, 1] * q1 + o[0, 2] * q2 + o[0, 3]
-            p[1, b] = o[1, 0] * q0 + o[1, 1] * q1 + o[1, 2] * q2 + o[1, 3]
-            p[2, b] = o[2, 0] * q0 + o[2, 1] * q1 + o[2, 2] * q2 + o[2, 3]
+            p[0, b] = o00 * q0 + o01 * q1 + o02 * q2 + o03
+            p[1, b] = o10 * q0 + o11 * q1 + o12 * q2 + o13
+            p[2, b] = o20 * q0 + o21 * q1 + o22 * q2 + o23
 
 
 @_jit
