@@ -67,6 +67,17 @@ def test_one_step_agrees_with_the_numpy_rule(config):
         np.testing.assert_allclose(b.redundancy.last_projector, a.redundancy.last_projector, atol=1e-12)
 
 
+@pytest.mark.parametrize("arm", ["arm3", "arm5"])
+def test_late_steps_leave_out_only_negligible_updates(arm):
+    """Late in the schedules most nodes' weights are below 2^-53 (or subnormal): the kernel skips them."""
+    a, b = _twins(Config(arm=arm, seeds=(1,)), warm=30)
+    a.t = b.t = 8000  # σ' ≈ 0.1: far nodes' weights underflow towards 0
+    a.step(3, kernel=False)
+    b.step(3, kernel=True)
+    _assert_same_state(a, b)
+    _assert_same_movement(a, b)
+
+
 def test_many_steps_draw_the_same_targets_and_leave_the_generators_alike():
     a, b = _twins(Config(seeds=(0, 1, 2), lattice_shape=SMALL), warm=5)
     a.step(20, kernel=False)

@@ -4,11 +4,15 @@
 compiled twin for the common case, used by `Learner.step` when numba is installed (the `fast`
 extra) and the configuration is one it covers (`vmc.learner.Learner.kernel_reason` says why not
 otherwise): the lattice input map, ideal pinhole cameras, no fast re-learning, any serial arm, the
-learned null space of a redundant arm included. It takes many steps per call, one network after
-the other (the networks are independent, so this is exactly lockstep), and agrees with the NumPy
-step to rounding (tests/test_kernel.py).
+learned null space of a redundant arm included. It takes many steps per call, each network in turn
+within a step (the networks are independent, so this is exactly lockstep), and agrees with the
+NumPy step to rounding (tests/test_kernel.py): its sine and cosine are fdlibm's polynomials
+(within an ulp of libm's), and it leaves out node updates whose weight is below 2^-53, which
+would change a node by less than the rounding of its distance to the estimate. The evaluation
+(`position_errors`) takes the targets 32 at a time, so that the winner search and the arm's
+moves run over the block in the innermost loops (vector instructions).
 
-What is learner and what is world stays apart as in vmc.learner: `_learn_one` sees the world only
+What is learner and what is world stays apart as in vmc.learner: `_estimates` sees the world only
 through `_move` (joint angles in, camera image out) and `_see` (a target's image); those two are
 ground truth (forward kinematics from the arm's chain arrays, the cameras' projection), compiled
 so that a step never leaves compiled code. `world_arrays` hands them the arrays of the world's
