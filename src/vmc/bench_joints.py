@@ -40,7 +40,7 @@ def serial_chain_urdf(n_joints: int, reach: float = 0.8) -> str:
 
 def measure_joints(quick: bool = False, counts=JOINT_COUNTS) -> list[dict]:
     """Per joint count: seconds per learning step (1 network) and per World.move of one pose."""
-    from .bench import _best
+    from .bench import _best, _steps
     from .config import Config
     from .learner import Learner
     from .reach import auto_scene
@@ -54,10 +54,9 @@ def measure_joints(quick: bool = False, counts=JOINT_COUNTS) -> list[dict]:
             path.write_text(serial_chain_urdf(n))
             workspace, cameras = auto_scene(ArmModel.from_urdf(path))
             learner = Learner(Config(arm=str(path), workspace=workspace, cameras=cameras, seeds=(0,)))
-            learner.step(20)  # warm-up: caches, first allocations
             theta = np.full((1, n), 0.3)
+            step = _steps(learner, steps, repeats)  # every repeat from the same state, after a warm-up
             move = _best(lambda: [learner.world.move(theta) for _ in range(200)], repeats, time.process_time) / 200
-            step = _best(lambda: learner.step(steps), repeats, time.process_time) / steps
             rows.append({"joints": n, "step": step, "move": move, "fused": learner.world.fused})
     return rows
 

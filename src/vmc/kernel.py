@@ -713,12 +713,16 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
     K, L = learner.K, learner.L
     ws = cfg.workspace
     if x is None:
-        draws = np.stack([rng.random((n, 3)) for rng in learner.train_rngs], axis=1)  # (n, K, 3)
-        targets = np.asarray(ws.low) + draws * ws.size
+        rngs = learner.train_rngs
+        targets = ws.sample(rngs[0], n)[:, None] if K == 1 else np.stack([ws.sample(rng, n) for rng in rngs], axis=1)
     else:
         targets = np.asarray(x, dtype=float).reshape(1, K, 3)
     sch = cfg.schedules
-    schedules = np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+    cached = getattr(learner, "_kernel_schedules", None)
+    if cached is None or cached[0] is not sch:  # by identity: cheap (set_schedules makes a new one)
+        cached = sch, np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+        learner._kernel_schedules = cached
+    schedules = cached[1]
     limit = -1.0 if cfg.max_theta_step is None else float(cfg.max_theta_step)
     last, last_s = np.empty((K, 12 + 2 * L)), np.empty(K, dtype=np.int64)
     args = (learner.w, learner.theta, learner.A, learner.metric, targets, schedules,
