@@ -612,21 +612,34 @@ def _moves(w, theta, A, u, winner, i0, nb, origins, axes, sliding, tip, cams, th
     network (w (N, 4), theta (N, L), A (N, L, 4)) for its targets i0 .. i0 + nb - 1 seen at u
     (M, 4) with winners (M,), all of a block at once: th (C + 1, L, B) the joint angles, p
     (C + 1, 3, B) where the end effector went [ground truth], v (C + 1, 4, B) where the cameras
-    saw it. B = _BLOCK; a short block repeats its first target."""
+    saw it. B = _BLOCK; a short block repeats its first target. The winners' maps are gathered
+    first, so that every move runs over the block in the innermost loop."""
     C, L = th.shape[0] - 1, th.shape[1]
+    A_s, seen_u, d = np.empty((L, 4, _BLOCK)), np.empty((4, _BLOCK)), np.empty((4, _BLOCK))
+    correct = np.ones(_BLOCK, dtype=np.bool_)
+    for b in range(_BLOCK):
+        i = i0 + b if b < nb else i0
+        r = winner[i]
+        for j in range(4):
+            seen_u[j, b] = u[i, j]
+            d[j, b] = u[i, j] - w[r, j]
+        for l in range(L):
+            th[0, l, b] = theta[r, l]
+            for j in range(4):
+                A_s[l, j, b] = A[r, l, j]
     for c in range(C + 1):
-        for b in range(_BLOCK):
-            i = i0 + b if b < nb else i0
-            r = winner[i]
-            # Where the cameras did not see the end effector, there is nothing to correct by.
-            seen = c == 0 or (np.isfinite(v[c - 1, 0, b]) and np.isfinite(v[c - 1, 1, b])
+        if c > 0:
+            for b in range(_BLOCK):  # where the cameras did not see the end effector, nothing to correct by
+                correct[b] = (np.isfinite(v[c - 1, 0, b]) and np.isfinite(v[c - 1, 1, b])
                               and np.isfinite(v[c - 1, 2, b]) and np.isfinite(v[c - 1, 3, b]))
-            for l in range(L):
+                for j in range(4):
+                    d[j, b] = seen_u[j, b] - v[c - 1, j, b]
+        for l in range(L):
+            for b in range(_BLOCK):
                 acc = 0.0
-                if seen:
-                    for j in range(4):
-                        acc += A[r, l, j] * (u[i, j] - (w[r, j] if c == 0 else v[c - 1, j, b]))
-                th[c, l, b] = (theta[r, l] if c == 0 else th[c - 1, l, b]) + acc
+                for j in range(4):
+                    acc += A_s[l, j, b] * d[j, b]
+                th[c, l, b] = (th[0, l, b] if c == 0 else th[c - 1, l, b]) + (acc if correct[b] else 0.0)
         _end_effectors(th[c], origins, axes, sliding, tip, p[c])
         _see_many(p[c], cams, v[c])
 
