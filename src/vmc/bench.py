@@ -66,21 +66,31 @@ def _rewinder(learner: Learner) -> Callable[[], None]:
     return rewind
 
 
-def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
-    """Seconds per learning step: n steps, `per_call` steps per call (None: all in one), every
-    repeat from the same state (after 20 warm-up steps), for the cost of a compiled step falls as
-    the neighbourhoods shrink. `learner` is left n steps on."""
-    learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
-    rewind = _rewinder(learner)
-    per_call = per_call or n
-    best = float("inf")
+def _interleaved(cases: dict[str, tuple], repeats: int) -> dict[str, float]:
+    """Seconds per learning step of each case name -> (learner, n, kernel, per_call): n steps,
+    `per_call` steps per call (None: all in one). Every repeat starts from the same state (after
+    20 warm-up steps), for a compiled step gets cheaper as the neighbourhoods shrink; the cases
+    take turns, repeat by repeat, so that a figure and its reference see the same moments of a
+    shared machine. Each learner is left n steps on."""
+    rewinds = {}
+    for name, (learner, n, kernel, per_call) in cases.items():
+        learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
+        rewinds[name] = _rewinder(learner)
+    best = dict.fromkeys(cases, float("inf"))
     for _ in range(repeats):
-        rewind()
-        started = _clock()
-        for _ in range(n // per_call):
-            learner.step(per_call, kernel=kernel)
-        best = min(best, _clock() - started)
-    return best / n
+        for name, (learner, n, kernel, per_call) in cases.items():
+            rewinds[name]()
+            per_call = per_call or n
+            started = _clock()
+            for _ in range(n // per_call):
+                learner.step(per_call, kernel=kernel)
+            best[name] = min(best[name], (_clock() - started) / n)
+    return best
+
+
+def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
+    """Seconds per learning step of one learner (`_interleaved` with one case)."""
+    return _interleaved({"": (learner, n, kernel, per_call)}, repeats)[""]
 
 
 def _process(args: list[str], repeats: int) -> float:
@@ -106,23 +116,35 @@ def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]
     plain_steps()
     r["step_plain"] = _best(plain_steps, repeats) / slow
     one, eight, five = Learner(Config()), Learner(Config(seeds=tuple(range(8)))), Learner(Config(arm="arm5"))
-    r["step_1"] = _steps(one, n, repeats)
-    r["step_8"] = _steps(eight, n, repeats)
-    r["step_arm5"] = _steps(five, n, repeats)  # the same stretch of the schedules as step_1
-    r["step_arm5_book"] = _steps(Learner(Config(arm="arm5", null_space="none")), n, repeats)
-    r["step_1_each"] = _steps(one, slow, repeats, per_call=1)
-    r["step_1_numpy"] = _steps(Learner(Config()), slow, repeats, kernel=False)
-    r["step_8_numpy"] = _steps(Learner(Config(seeds=tuple(range(8)))), slow, repeats, kernel=False)
-    r["step_arm5_numpy"] = _steps(Learner(Config(arm="arm5")), slow, repeats, kernel=False)
+    # The same stretch of the schedules for all; each figure's reference among its neighbours.
+    r.update(_interleaved({"step_1": (one, n, None, None), "step_8": (eight, n, None, None),
+                           "step_arm5": (five, n, None, None),
+                           "step_arm5_book": (Learner(Config(arm="arm5", null_space="none")), n, None, None)},
+                          repeats + 2))
+    r.update(_interleaved({"step_1_each": (one, slow, None, 1),
+                           "step_1_numpy": (Learner(Config()), slow, False, None),
+                           "step_8_numpy": (Learner(Config(seeds=tuple(range(8)))), slow, False, None),
+                           "step_arm5_numpy": (Learner(Config(arm="arm5")), slow, False, None)}, repeats))
+
+    def evaluation(learner, compiled):
+        """CPU seconds of one evaluation, compiled or the NumPy positioning (VMC_KERNEL=0)."""
+        saved = os.environ.get("VMC_KERNEL")
+        if not compiled:
+            os.environ["VMC_KERNEL"] = "0"
+        try:
+            started = _clock()
+            positioning_error(learner, 1000, corrections=2)
+            return _clock() - started
+        finally:
+            if saved is None:
+                os.environ.pop("VMC_KERNEL", None)
+            else:
+                os.environ["VMC_KERNEL"] = saved
+
     for K, learner in ((1, one), (8, eight)):
-        positioning_error(learner, 1000, corrections=2)
-        r[f"eval_{K}"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
-    os.environ["VMC_KERNEL"] = "0"
-    try:
-        for K, learner in ((1, one), (8, eight)):
-            r[f"eval_{K}_numpy"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
-    finally:
-        del os.environ["VMC_KERNEL"]
+        evaluation(learner, True)
+        times = [(evaluation(learner, True), evaluation(learner, False)) for _ in range(1 + 2 * repeats)]
+        r[f"eval_{K}"], r[f"eval_{K}_numpy"] = (min(x) for x in zip(*times))  # taking turns, as above
 
     def curve(K, cls=Learner):
         config = Config(seeds=tuple(range(K)))
@@ -131,7 +153,11 @@ def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]
         r["curve_evals"] = len(c.step)
         return _clock() - started
 
-    r["curve_1"], r["curve_8"], r["curve_1_numpy"] = curve(1), curve(8), curve(1, _NumpyRule)
+    # One network's curve before and after the 8 networks' (the less disturbed of the two).
+    first = curve(1)
+    r["curve_8"] = curve(8)
+    r["curve_1"] = min(first, curve(1))
+    r["curve_1_numpy"] = curve(1, _NumpyRule)
     r.update(_startup(repeats, quick, one))
     if compile_time:
         r.update(_compile_times())
