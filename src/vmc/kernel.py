@@ -526,14 +526,13 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
             _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
             # Step 8 for B, with the A update's weights (a zero weight changes nothing: skipped).
             if learn_A:
-                Bk, ds = B[k], d2i[s]
+                Bk, ds, Bs = B[k].reshape(N, 4 * L), d2i[s], B_star.reshape(4 * L)  # one loop over a node's 4L entries
                 for r in range(N):
                     h_A = table[1, ds[r]]
                     if h_A != 0.0:
                         Br = Bk[r]
-                        for a in range(4):
-                            for l in range(L):
-                                Br[a, l] += h_A * (B_star[a, l] - Br[a, l])
+                        for q in range(4 * L):
+                            Br[q] += h_A * (Bs[q] - Br[q])
 
 
 # --- using the learned maps (evaluation) ----------------------------------------------------------

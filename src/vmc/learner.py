@@ -288,7 +288,8 @@ class Learner:
             return "rapid learning is not compiled"
         if not all(type(g) is np.random.Generator for g in self.train_rngs):
             return "the training targets come from custom generators"
-        if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)):
+        if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)) or (
+                self.redundancy is not None and not self.redundancy.B.flags.c_contiguous):
             return "the state arrays are not contiguous"
         return self._world_kernel_reason()
 
