@@ -18,6 +18,8 @@ import tempfile
 import time
 from typing import Callable
 
+import numpy as np
+
 from .config import Config
 from .evaluation import positioning_error
 from .experiments import run_curve
@@ -44,16 +46,51 @@ class _NumpyRule(Learner):
         super().step(n, kernel=False)
 
 
+def _rewinder(learner: Learner) -> Callable[[], None]:
+    """A function that puts `learner` back in its present state: its maps, clock, counters and
+    training generators (and a redundant arm's learned Jacobians and exploration generators)."""
+    arrays = [learner.w, learner.theta, learner.A, learner.guard_count, learner.unseen_count, learner.diverged_at]
+    rngs = list(learner.train_rngs)
+    if learner.redundancy is not None:
+        arrays.append(learner.redundancy.B)
+        rngs += learner.redundancy.rngs
+    saved, states, t = [a.copy() for a in arrays], [g.bit_generator.state for g in rngs], learner.t
+
+    def rewind():
+        for a, b in zip(arrays, saved):
+            np.copyto(a, b)
+        for g, state in zip(rngs, states):
+            g.bit_generator.state = state
+        learner.t = t
+
+    return rewind
+
+
+def _interleaved(cases: dict[str, tuple], repeats: int) -> dict[str, float]:
+    """Seconds per learning step of each case name -> (learner, n, kernel, per_call): n steps,
+    `per_call` steps per call (None: all in one). Every repeat starts from the same state (after
+    20 warm-up steps), for a compiled step gets cheaper as the neighbourhoods shrink; the cases
+    take turns, repeat by repeat, so that a figure and its reference see the same moments of a
+    shared machine. Each learner is left n steps on."""
+    rewinds = {}
+    for name, (learner, n, kernel, per_call) in cases.items():
+        learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
+        rewinds[name] = _rewinder(learner)
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(repeats):
+        for name, (learner, n, kernel, per_call) in cases.items():
+            rewinds[name]()
+            per_call = per_call or n
+            started = _clock()
+            for _ in range(n // per_call):
+                learner.step(per_call, kernel=kernel)
+            best[name] = min(best[name], (_clock() - started) / n)
+    return best
+
+
 def _steps(learner: Learner, n: int, repeats: int, kernel: bool | None = None, per_call: int | None = None) -> float:
-    """Seconds per learning step: n steps, `per_call` steps per call (None: all in one)."""
-    learner.step(20, kernel=kernel)  # warm-up: compiled code loaded, caches, first allocations
-    per_call = per_call or n
-
-    def run():
-        for _ in range(n // per_call):
-            learner.step(per_call, kernel=kernel)
-
-    return _best(run, repeats) / n
+    """Seconds per learning step of one learner (`_interleaved` with one case)."""
+    return _interleaved({"": (learner, n, kernel, per_call)}, repeats)[""]
 
 
 def _process(args: list[str], repeats: int) -> float:
@@ -66,34 +103,48 @@ def _process(args: list[str], repeats: int) -> float:
 def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]:
     """All benchmark figures, in seconds (per step, per evaluation, per curve, per process)."""
     n = 100 if quick else 2000
+    slow = 50 if quick else 300  # steps of the NumPy rules (10-50 times slower per step)
     repeats = 1 if quick else 3
     curve_steps = 200 if quick else 10_000
-    r: dict[str, float] = {"steps": n, "curve_steps": curve_steps}
+    r: dict[str, float] = {"steps": n, "slow_steps": slow, "curve_steps": curve_steps}
     plain = PlainLearner(seed=0)
 
     def plain_steps():
-        for _ in range(n):
+        for _ in range(slow):
             plain.step()
 
     plain_steps()
-    r["step_plain"] = _best(plain_steps, repeats) / n
+    r["step_plain"] = _best(plain_steps, repeats) / slow
     one, eight, five = Learner(Config()), Learner(Config(seeds=tuple(range(8)))), Learner(Config(arm="arm5"))
-    r["step_1"] = _steps(one, n, repeats)
-    r["step_1_each"] = _steps(one, n, repeats, per_call=1)
-    r["step_1_numpy"] = _steps(Learner(Config()), n, repeats, kernel=False)
-    r["step_8"] = _steps(eight, n, repeats)
-    r["step_8_numpy"] = _steps(Learner(Config(seeds=tuple(range(8)))), n, repeats, kernel=False)
-    r["step_arm5"] = _steps(five, n, repeats)
-    r["step_arm5_numpy"] = _steps(Learner(Config(arm="arm5")), n, repeats, kernel=False)
+    # The same stretch of the schedules for all; each figure's reference among its neighbours.
+    r.update(_interleaved({"step_1": (one, n, None, None), "step_8": (eight, n, None, None),
+                           "step_arm5": (five, n, None, None),
+                           "step_arm5_book": (Learner(Config(arm="arm5", null_space="none")), n, None, None)},
+                          repeats + 2))
+    r.update(_interleaved({"step_1_each": (one, slow, None, 1),
+                           "step_1_numpy": (Learner(Config()), slow, False, None),
+                           "step_8_numpy": (Learner(Config(seeds=tuple(range(8)))), slow, False, None),
+                           "step_arm5_numpy": (Learner(Config(arm="arm5")), slow, False, None)}, repeats))
+
+    def evaluation(learner, compiled):
+        """CPU seconds of one evaluation, compiled or the NumPy positioning (VMC_KERNEL=0)."""
+        saved = os.environ.get("VMC_KERNEL")
+        if not compiled:
+            os.environ["VMC_KERNEL"] = "0"
+        try:
+            started = _clock()
+            positioning_error(learner, 1000, corrections=2)
+            return _clock() - started
+        finally:
+            if saved is None:
+                os.environ.pop("VMC_KERNEL", None)
+            else:
+                os.environ["VMC_KERNEL"] = saved
+
     for K, learner in ((1, one), (8, eight)):
-        positioning_error(learner, 1000, corrections=2)
-        r[f"eval_{K}"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
-    os.environ["VMC_KERNEL"] = "0"
-    try:
-        for K, learner in ((1, one), (8, eight)):
-            r[f"eval_{K}_numpy"] = _best(lambda: positioning_error(learner, 1000, corrections=2), 1 + 2 * repeats)
-    finally:
-        del os.environ["VMC_KERNEL"]
+        evaluation(learner, True)
+        times = [(evaluation(learner, True), evaluation(learner, False)) for _ in range(1 + 2 * repeats)]
+        r[f"eval_{K}"], r[f"eval_{K}_numpy"] = (min(x) for x in zip(*times))  # taking turns, as above
 
     def curve(K, cls=Learner):
         config = Config(seeds=tuple(range(K)))
@@ -102,7 +153,11 @@ def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]
         r["curve_evals"] = len(c.step)
         return _clock() - started
 
-    r["curve_1"], r["curve_8"], r["curve_1_numpy"] = curve(1), curve(8), curve(1, _NumpyRule)
+    # One network's curve before and after the 8 networks' (the less disturbed of the two).
+    first = curve(1)
+    r["curve_8"] = curve(8)
+    r["curve_1"] = min(first, curve(1))
+    r["curve_1_numpy"] = curve(1, _NumpyRule)
     r.update(_startup(repeats, quick, one))
     if compile_time:
         r.update(_compile_times())
@@ -121,7 +176,7 @@ def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
                       "load_learner(sys.argv[1]).reach((0.3, 0, 0.1), corrections=2)", path]
         count = 1 if quick else 3
         return {"reach_process": _process(reach, count), "numpy_process": _process(["-c", "import numpy"], count),
-                "reach_yourdfpy_process": _process(full, count)}
+                "reach_yourdfpy_process": _process(full, 1)}
 
 
 def _compile_times() -> dict[str, float]:
@@ -149,7 +204,7 @@ def report(r: dict[str, float]) -> str:
 
     lines = [
         f"CPU time of this process (one BLAS thread), best of repeats; {r['steps']:.0f} learning steps per "
-        f"figure; 3-joint arm and 7x12x4 lattice unless said",
+        f"compiled figure, {r['slow_steps']:.0f} per NumPy one; 3-joint arm and 7x12x4 lattice unless said",
         "",
         "| figure | library | reference (same process) | library / reference | goal |",
         "|---|---|---|---|---|",
@@ -160,6 +215,8 @@ def report(r: dict[str, float]) -> str:
         row("learning step, 8 networks in lockstep (µs)", r["step_8"], us, r["step_1"], "1 network"),
         row("  the library's NumPy rule, 8 networks (µs)", r["step_8_numpy"], us, r["step_1_numpy"], "1 network"),
         row("learning step, 5-joint arm (µs)", r["step_arm5"], us, r["step_1"], "3-joint arm", "≤ 1.5×"),
+        row("  the book's rule on the 5-joint arm, no learned null space (µs)", r["step_arm5_book"], us, r["step_1"],
+            "3-joint arm"),
         row("  the library's NumPy rule, 5-joint arm (µs)", r["step_arm5_numpy"], us, r["step_1_numpy"], "3-joint arm"),
         row("evaluation, 1000 targets, 3 moves, 1 network (ms)", r["eval_1"], ms, r["eval_1_numpy"], "NumPy positioning",
             "≤ 1 ms"),

@@ -4,11 +4,15 @@
 compiled twin for the common case, used by `Learner.step` when numba is installed (the `fast`
 extra) and the configuration is one it covers (`vmc.learner.Learner.kernel_reason` says why not
 otherwise): the lattice input map, ideal pinhole cameras, no fast re-learning, any serial arm, the
-learned null space of a redundant arm included. It takes many steps per call, one network after
-the other (the networks are independent, so this is exactly lockstep), and agrees with the NumPy
-step to rounding (tests/test_kernel.py).
+learned null space of a redundant arm included. It takes many steps per call, each network in turn
+within a step (the networks are independent, so this is exactly lockstep), and agrees with the
+NumPy step to rounding (tests/test_kernel.py): its sine and cosine are fdlibm's polynomials
+(within an ulp of libm's), and it leaves out node updates whose weight is below 2^-53, which
+would change a node by less than the rounding of its distance to the estimate. The evaluation
+(`position_errors`) takes the targets 32 at a time, so that the winner search and the arm's
+moves run over the block in the innermost loops (vector instructions).
 
-What is learner and what is world stays apart as in vmc.learner: `_learn_one` sees the world only
+What is learner and what is world stays apart as in vmc.learner: `_estimates` sees the world only
 through `_move` (joint angles in, camera image out) and `_see` (a target's image); those two are
 ground truth (forward kinematics from the arm's chain arrays, the cameras' projection), compiled
 so that a step never leaves compiled code. `world_arrays` hands them the arrays of the world's
@@ -50,6 +54,42 @@ def world_arrays(world) -> tuple:
     return world._kernel_arrays
 
 
+# sin and cos by fdlibm's polynomials on [-π/4, π/4] after reduction by π/2 (three-part π/2):
+# within an ulp or two of libm for |x| < _SINCOS_LIMIT, twice as fast, and free of branches, so
+# that a loop over many joint angles compiles to vector instructions; libm beyond.
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+_PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21)
+_SINCOS_LIMIT = 1e5
+
+
+def _sincos_reduced(x):
+    """(sin x, cos x) for |x| < _SINCOS_LIMIT (NaN for NaN), without branches."""
+    n = (x * 0.63661977236758134308 + 6755399441055744.0) - 6755399441055744.0  # rint (1.5 · 2^52), inlined
+    y = ((x - n * _PIO2[0]) - n * _PIO2[1]) - n * _PIO2[2]
+    z = y * y
+    sin = y + y * z * (_S[0] + z * (_S[1] + z * (_S[2] + z * (_S[3] + z * (_S[4] + z * _S[5])))))
+    cos = 1.0 - 0.5 * z + z * z * (_C[0] + z * (_C[1] + z * (_C[2] + z * (_C[3] + z * (_C[4] + z * _C[5])))))
+    q = np.int64(n if n == n else 0.0) & 3  # the quadrant
+    odd = (q & 1) != 0
+    s, c = cos if odd else sin, sin if odd else cos
+    return -s if (q & 2) != 0 else s, -c if ((q + 1) & 2) != 0 else c
+
+
+_sincos_inline = numba.njit(inline="always", cache=True, nogil=True, error_model="numpy")(_sincos_reduced)
+_sincos_reduced = _jit(_sincos_reduced)
+
+
+@_jit
+def _sincos(x):
+    """(sin x, cos x), libm's where |x| is beyond the reduction's range."""
+    if abs(x) < _SINCOS_LIMIT or x != x:
+        return _sincos_reduced(x)
+    return np.sin(x), np.cos(x)
+
+
 @_jit
 def _end_effector(theta, origins, axes, sliding, tip, p):
     """p (3,) <- end-effector position for joint angles theta (L,): the chain applied to the tip."""
@@ -60,7 +100,7 @@ def _end_effector(theta, origins, axes, sliding, tip, p):
         if sliding[j] != 0.0:
             q0, q1, q2 = q0 + theta[j] * a0, q1 + theta[j] * a1, q2 + theta[j] * a2
         else:  # Rodrigues: R q = (a·q) a + cos θ (q - (a·q) a) + sin θ (a × q)
-            c, s = np.cos(theta[j]), np.sin(theta[j])
+            s, c = _sincos(theta[j])
             aq = a0 * q0 + a1 * q1 + a2 * q2
             r0 = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
             r1 = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
@@ -70,6 +110,55 @@ def _end_effector(theta, origins, axes, sliding, tip, p):
         p[0] = o[0, 0] * q0 + o[0, 1] * q1 + o[0, 2] * q2 + o[0, 3]
         p[1] = o[1, 0] * q0 + o[1, 1] * q1 + o[1, 2] * q2 + o[1, 3]
         p[2] = o[2, 0] * q0 + o[2, 1] * q1 + o[2, 2] * q2 + o[2, 3]
+
+
+@_jit
+def _end_effectors(theta, origins, axes, sliding, tip, p):
+    """p (3, B) <- `_end_effector` of the B poses theta (L, B), the loops over poses innermost
+    (vector instructions)."""
+    L, B = theta.shape
+    limited = True
+    for l in range(L):
+        for b in range(B):
+            limited = limited and abs(theta[l, b]) < _SINCOS_LIMIT
+    for b in range(B):
+        p[0, b], p[1, b], p[2, b] = tip[0], tip[1], tip[2]
+    for j in range(L - 1, -1, -1):
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        o00, o01, o02, o03 = origins[j, 0, 0], origins[j, 0, 1], origins[j, 0, 2], origins[j, 0, 3]
+        o10, o11, o12, o13 = origins[j, 1, 0], origins[j, 1, 1], origins[j, 1, 2], origins[j, 1, 3]
+        o20, o21, o22, o23 = origins[j, 2, 0], origins[j, 2, 1], origins[j, 2, 2], origins[j, 2, 3]
+        if sliding[j] != 0.0:
+            for b in range(B):
+                p[0, b] += theta[j, b] * a0
+                p[1, b] += theta[j, b] * a1
+                p[2, b] += theta[j, b] * a2
+        else:
+            for b in range(B):
+                q0, q1, q2 = p[0, b], p[1, b], p[2, b]
+                if limited:
+                    s, c = _sincos_inline(theta[j, b])
+                else:
+                    s, c = _sincos(theta[j, b])
+                aq = a0 * q0 + a1 * q1 + a2 * q2
+                p[0, b] = aq * a0 + c * (q0 - aq * a0) + s * (a1 * q2 - a2 * q1)
+                p[1, b] = aq * a1 + c * (q1 - aq * a1) + s * (a2 * q0 - a0 * q2)
+                p[2, b] = aq * a2 + c * (q2 - aq * a2) + s * (a0 * q1 - a1 * q0)
+        for b in range(B):
+            q0, q1, q2 = p[0, b], p[1, b], p[2, b]
+            p[0, b] = o00 * q0 + o01 * q1 + o02 * q2 + o03
+            p[1, b] = o10 * q0 + o11 * q1 + o12 * q2 + o13
+            p[2, b] = o20 * q0 + o21 * q1 + o22 * q2 + o23
+
+
+@_jit
+def _see_many(p, cams, v):
+    """v (4, B) <- `_see` of the B points p (3, B)."""
+    for j in range(4):
+        for b in range(p.shape[1]):
+            num = p[0, b] * cams[0, j] + p[1, b] * cams[1, j] + p[2, b] * cams[2, j] + cams[3, j]
+            depth = p[0, b] * cams[0, j + 4] + p[1, b] * cams[1, j + 4] + p[2, b] * cams[2, j + 4] + cams[3, j + 4]
+            v[j, b] = num / depth if depth > 0 else np.nan
 
 
 @_jit
@@ -280,58 +369,71 @@ def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, dive
     return s, seen and active, a_ok and active, active
 
 
+# Weights ε h below this are left out of steps 6 and 8: such a node would move by less than the
+# rounding error of its own distance to the estimate (x* - x_r), and skipping it spares most of
+# a late step's work (and the slow arithmetic of subnormal numbers, which h reaches far away).
+_NEGLIGIBLE = 2.0 ** -53
+
+
 @_jit
-def _neighbourhood_table(schedules, t0, n, size):
-    """(n, 2, D): ε h and ε' h' of step t0 + i at squared lattice distance d = 0 .. D - 1, as
-    `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0.
-    The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of vmc.config.Schedule."""
-    table = np.empty((n, 2, size))
+def _neighbourhood_row(schedules, t, row):
+    """row (2, D) <- ε h and ε' h' of step t at squared lattice distance d = 0 .. D - 1, as
+    `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0;
+    0 where below _NEGLIGIBLE. The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of
+    vmc.config.Schedule (schedules (4, 3): initial, final, t_max of ε, ε', σ, σ')."""
+    size = row.shape[1]
     value = np.empty(4)
-    for i in range(n):
-        t = float(t0 + i)
-        for q in range(4):
-            initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
-            value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
-        for row in range(2):
-            eps, sigma = value[row], value[row + 2]
-            if sigma > 0:
-                # exp(d · rate) exactly every 8th d, times exp(rate) in between (8 roundings at most).
-                rate = -0.5 / (sigma * sigma)
-                q = np.exp(rate)
-                h = 1.0
-                for d in range(size):
-                    h = np.exp(d * rate) if d % 8 == 0 else h * q
-                    table[i, row, d] = h * eps
-            else:
-                for d in range(size):
-                    table[i, row, d] = eps if d == 0 else 0.0
-    return table
+    for q in range(4):
+        initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
+        value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
+    for which in range(2):
+        eps, sigma = value[which], value[which + 2]
+        if sigma > 0:
+            # exp(d · rate) exactly every 8th d, times exp(rate) in between (8 roundings at most).
+            rate = -0.5 / (sigma * sigma)
+            q = np.exp(rate)
+            h = 1.0
+            for d in range(size):
+                h = np.exp(d * rate) if d % 8 == 0 else h * q
+                row[which, d] = h * eps if h * eps >= _NEGLIGIBLE else 0.0
+        else:
+            for d in range(size):
+                row[which, d] = eps if d == 0 else 0.0
 
 
 @_jit
 def _update(k, s, w, theta, A, table_i, d2i, u, t_star, A_star, learn_w, learn_theta, learn_A):
     """Steps 6 and 8: w_r += ε h_rs (u - w_r), θ_r += ε' h'_rs (θ* - θ_r), A_r += ε' h'_rs (A* - A_r).
 
-    A node whose weight is 0 (h underflows far from the winner late in learning, or the guard
-    masked the update) would not change (x + 0·(y - x) = x for finite state): it is skipped.
+    A node whose weight is 0 (negligible far from the winner late in learning, or the guard
+    masked the update) would not change: it is skipped.
     """
     N, L = theta.shape[1], theta.shape[2]
+    wk, tk, Ak = w[k], theta[k], A[k]
+    u0, u1, u2, u3 = u[0], u[1], u[2], u[3]
+    ds = d2i[s]
     for r in range(N):
-        idx = d2i[s, r]
+        idx = ds[r]
         h = table_i[0, idx] if learn_w else 0.0
         h_out = table_i[1, idx]
-        h_theta = h_out if learn_theta else 0.0
-        h_A = h_out if learn_A else 0.0
         if h != 0.0:
-            for j in range(4):
-                w[k, r, j] += h * (u[j] - w[k, r, j])
-        if h_theta != 0.0:
-            for l in range(L):
-                theta[k, r, l] += h_theta * (t_star[l] - theta[k, r, l])
-        if h_A != 0.0:
-            for l in range(L):
-                for j in range(4):
-                    A[k, r, l, j] += h_A * (A_star[l, j] - A[k, r, l, j])
+            wr = wk[r]
+            wr[0] += h * (u0 - wr[0])
+            wr[1] += h * (u1 - wr[1])
+            wr[2] += h * (u2 - wr[2])
+            wr[3] += h * (u3 - wr[3])
+        if h_out != 0.0:
+            if learn_theta:
+                tr = tk[r]
+                for l in range(L):
+                    tr[l] += h_out * (t_star[l] - tr[l])
+            if learn_A:
+                for l in range(L):
+                    a, b = Ak[r, l], A_star[l]
+                    a[0] += h_out * (b[0] - a[0])
+                    a[1] += h_out * (b[1] - a[1])
+                    a[2] += h_out * (b[2] - a[2])
+                    a[3] += h_out * (b[3] - a[3])
 
 
 @_jit
@@ -341,20 +443,21 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
 
     schedules (4, 3): (initial, final, t_max) of ε, ε', σ, σ'; d2i (N, N) the squared lattice
     distances as integers, all below d2_size. last (K, 12 + 2L) and last_s (K,) get the last step's movement
-    (`_estimates`).
+    (`_estimates`). Step by step, each network in turn (they are independent: exactly lockstep).
     """
     n, K = targets.shape[0], targets.shape[1]
     L = theta.shape[2]
-    table = _neighbourhood_table(schedules, t0, n, d2_size)
-    for k in range(K):
-        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                              np.empty(L), np.empty(3))
-        A_star = np.empty((L, 4))
-        for i in range(n):
+    table = np.empty((2, d2_size))
+    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                          np.empty(L), np.empty(3))
+    A_star = np.empty((L, 4))
+    for i in range(n):
+        _neighbourhood_row(schedules, float(t0 + i), table)
+        for k in range(K):
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
-            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
 
 
 @_jit
@@ -366,14 +469,15 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
     last_P (K, L, L) gets the last step's null-space projectors."""
     n, K = targets.shape[0], targets.shape[1]
     N, L = theta.shape[1], theta.shape[2]
-    table = _neighbourhood_table(schedules, t0, n, d2_size)
-    for k in range(K):
-        u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                              np.empty(L), np.empty(3))
-        A_star = np.empty((L, 4))
-        B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
-        d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
-        for i in range(n):
+    table = np.empty((2, d2_size))
+    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+                                          np.empty(L), np.empty(3))
+    A_star = np.empty((L, 4))
+    B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
+    d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
+    for i in range(n):
+        _neighbourhood_row(schedules, float(t0 + i), table)
+        for k in range(K):
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
@@ -419,15 +523,16 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
                 for l in range(L):
                     t_star[l] -= midrange_gain * g[l]
             last_P[k] = P
-            _update(k, s, w, theta, A, table[i], d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
             # Step 8 for B, with the A update's weights (a zero weight changes nothing: skipped).
             if learn_A:
+                Bk, ds, Bs = B[k].reshape(N, 4 * L), d2i[s], B_star.reshape(4 * L)  # one loop over a node's 4L entries
                 for r in range(N):
-                    h_A = table[i, 1, d2i[s, r]]
+                    h_A = table[1, ds[r]]
                     if h_A != 0.0:
-                        for a in range(4):
-                            for l in range(L):
-                                B[k, r, a, l] += h_A * (B_star[a, l] - B[k, r, a, l])
+                        Br = Bk[r]
+                        for q in range(4 * L):
+                            Br[q] += h_A * (Bs[q] - Br[q])
 
 
 # --- using the learned maps (evaluation) ----------------------------------------------------------
@@ -447,44 +552,95 @@ def _scored_winner(wm, norms, u):
     return s
 
 
+_BLOCK = 32  # targets per pass over the nodes in `_winners`: their running minima fit in registers
+
+
 @_jit
 def _winners(wm, norms, finite_w, u, out):
-    """out (M,) <- the winners of targets u (M, 4): four targets per pass over the nodes.
+    """out (M,) <- the winners of targets u (M, 4), _BLOCK targets per pass over the nodes.
 
     wm (4, N) the metric-weighted nodes, norms (N,) their weighted squared lengths; finite_w
-    whether all are finite (else, and for targets with NaN, the careful one-target loop)."""
+    whether all are finite (else, and for blocks with a NaN target, the careful one-target loop).
+    The inner loop runs over the block's targets, so that it compiles to vector instructions.
+    """
     M, N = u.shape[0], norms.shape[0]
-    for i in range(0, M, 4):
-        ok = finite_w and i + 4 <= M
-        if ok:
-            for b in range(4):
-                for j in range(4):
-                    ok = ok and np.isfinite(u[i + b, j])
+    a0, a1, a2, a3 = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+    best, s = np.empty(_BLOCK), np.empty(_BLOCK, dtype=np.int64)
+    for i0 in range(0, M, _BLOCK):
+        nb = min(_BLOCK, M - i0)
+        ok = finite_w
+        for b in range(nb):
+            for j in range(4):
+                ok = ok and np.isfinite(u[i0 + b, j])
         if not ok:
-            for b in range(i, min(i + 4, M)):
+            for b in range(i0, i0 + nb):
                 out[b] = _scored_winner(wm, norms, u[b])
             continue
-        a00, a01, a02, a03 = 2.0 * u[i, 0], 2.0 * u[i, 1], 2.0 * u[i, 2], 2.0 * u[i, 3]
-        a10, a11, a12, a13 = 2.0 * u[i + 1, 0], 2.0 * u[i + 1, 1], 2.0 * u[i + 1, 2], 2.0 * u[i + 1, 3]
-        a20, a21, a22, a23 = 2.0 * u[i + 2, 0], 2.0 * u[i + 2, 1], 2.0 * u[i + 2, 2], 2.0 * u[i + 2, 3]
-        a30, a31, a32, a33 = 2.0 * u[i + 3, 0], 2.0 * u[i + 3, 1], 2.0 * u[i + 3, 2], 2.0 * u[i + 3, 3]
-        b0 = b1 = b2 = b3 = np.inf
-        s0 = s1 = s2 = s3 = 0
+        for b in range(_BLOCK):
+            i = i0 + b if b < nb else i0  # a short last block repeats its first target
+            a0[b], a1[b], a2[b], a3[b] = 2.0 * u[i, 0], 2.0 * u[i, 1], 2.0 * u[i, 2], 2.0 * u[i, 3]
+            best[b], s[b] = np.inf, 0
         for r in range(N):
             w0, w1, w2, w3, nr = wm[0, r], wm[1, r], wm[2, r], wm[3, r], norms[r]
-            x0 = nr - (a00 * w0 + a01 * w1 + a02 * w2 + a03 * w3)
-            x1 = nr - (a10 * w0 + a11 * w1 + a12 * w2 + a13 * w3)
-            x2 = nr - (a20 * w0 + a21 * w1 + a22 * w2 + a23 * w3)
-            x3 = nr - (a30 * w0 + a31 * w1 + a32 * w2 + a33 * w3)
-            if x0 < b0:
-                b0, s0 = x0, r
-            if x1 < b1:
-                b1, s1 = x1, r
-            if x2 < b2:
-                b2, s2 = x2, r
-            if x3 < b3:
-                b3, s3 = x3, r
-        out[i], out[i + 1], out[i + 2], out[i + 3] = s0, s1, s2, s3
+            for b in range(_BLOCK):
+                x = nr - (a0[b] * w0 + a1[b] * w1 + a2[b] * w2 + a3[b] * w3)
+                lower = x < best[b]  # strict: the first minimum, as argmin
+                best[b] = x if lower else best[b]
+                s[b] = r if lower else s[b]
+        for b in range(nb):
+            out[i0 + b] = s[b]
+
+
+@_jit
+def _weighted_nodes(w, metric, wm, norms):
+    """wm (4, N) <- M w_r, norms (N,) <- |w_r|²_M for one network's nodes w (N, 4); returns whether all are finite."""
+    finite = True
+    for r in range(w.shape[0]):
+        acc = 0.0
+        for j in range(4):
+            wm[j, r] = w[r, j] * metric[j]
+            acc += wm[j, r] * w[r, j]
+        norms[r] = acc
+        finite = finite and np.isfinite(acc)
+    return finite
+
+
+@_jit
+def _moves(w, theta, A, u, winner, i0, nb, origins, axes, sliding, tip, cams, th, p, v):
+    """The gross move θ = θ_s + A_s (u - w_s) and the corrective moves θ += A_s (u - v) of one
+    network (w (N, 4), theta (N, L), A (N, L, 4)) for its targets i0 .. i0 + nb - 1 seen at u
+    (M, 4) with winners (M,), all of a block at once: th (C + 1, L, B) the joint angles, p
+    (C + 1, 3, B) where the end effector went [ground truth], v (C + 1, 4, B) where the cameras
+    saw it. B = _BLOCK; a short block repeats its first target. The winners' maps are gathered
+    first, so that every move runs over the block in the innermost loop."""
+    C, L = th.shape[0] - 1, th.shape[1]
+    A_s, seen_u, d = np.empty((L, 4, _BLOCK)), np.empty((4, _BLOCK)), np.empty((4, _BLOCK))
+    correct = np.ones(_BLOCK, dtype=np.bool_)
+    for b in range(_BLOCK):
+        i = i0 + b if b < nb else i0
+        r = winner[i]
+        for j in range(4):
+            seen_u[j, b] = u[i, j]
+            d[j, b] = u[i, j] - w[r, j]
+        for l in range(L):
+            th[0, l, b] = theta[r, l]
+            for j in range(4):
+                A_s[l, j, b] = A[r, l, j]
+    for c in range(C + 1):
+        if c > 0:
+            for b in range(_BLOCK):  # where the cameras did not see the end effector, nothing to correct by
+                correct[b] = (np.isfinite(v[c - 1, 0, b]) and np.isfinite(v[c - 1, 1, b])
+                              and np.isfinite(v[c - 1, 2, b]) and np.isfinite(v[c - 1, 3, b]))
+                for j in range(4):
+                    d[j, b] = seen_u[j, b] - v[c - 1, j, b]
+        for l in range(L):
+            for b in range(_BLOCK):
+                acc = 0.0
+                for j in range(4):
+                    acc += A_s[l, j, b] * d[j, b]
+                th[c, l, b] = (th[0, l, b] if c == 0 else th[c - 1, l, b]) + (acc if correct[b] else 0.0)
+        _end_effectors(th[c], origins, axes, sliding, tip, p[c])
+        _see_many(p[c], cams, v[c])
 
 
 @_jit
@@ -498,43 +654,50 @@ def reach_many(w, theta, A, metric, u, corrections, origins, axes, sliding, tip,
     """
     K, M = u.shape[0], u.shape[1]
     N, L = w.shape[1], theta.shape[2]
-    wm = np.empty((4, N))
-    norms = np.empty(N)
-    th = np.empty(L)
-    v = np.empty(4)
-    p = np.empty(3)
+    wm, norms = np.empty((4, N)), np.empty(N)
+    th, p, v = np.empty((corrections + 1, L, _BLOCK)), np.empty((corrections + 1, 3, _BLOCK)), \
+        np.empty((corrections + 1, 4, _BLOCK))
     for k in range(K):
-        finite_w = True
-        for r in range(N):
-            acc = 0.0
-            for j in range(4):
-                wm[j, r] = w[k, r, j] * metric[k, j]
-                acc += wm[j, r] * w[k, r, j]
-            norms[r] = acc
-            finite_w = finite_w and np.isfinite(acc)
-        _winners(wm, norms, finite_w, u[k], winner[k])
-        for i in range(M):
-            s = winner[k, i]
-            for l in range(L):
-                acc = 0.0
-                for j in range(4):
-                    acc += A[k, s, l, j] * (u[k, i, j] - w[k, s, j])
-                th[l] = theta[k, s, l] + acc
+        _winners(wm, norms, _weighted_nodes(w[k], metric[k], wm, norms), u[k], winner[k])
+        for i0 in range(0, M, _BLOCK):
+            nb = min(_BLOCK, M - i0)
+            _moves(w[k], theta[k], A[k], u[k], winner[k], i0, nb, origins, axes, sliding, tip, cams, th, p, v)
             for c in range(corrections + 1):
-                if c > 0:  # where the cameras did not see the end effector, there is nothing to correct by
-                    finite = True
-                    for j in range(4):
-                        finite = finite and np.isfinite(v[j])
-                    if finite:
-                        for l in range(L):
-                            acc = 0.0
-                            for j in range(4):
-                                acc += A[k, s, l, j] * (u[k, i, j] - v[j])
-                            th[l] += acc
-                _move(th, origins, axes, sliding, tip, cams, p, v)
-                thetas[c, k, i] = th
-                seen[c, k, i] = v
-                ends[c, k, i] = p
+                for b in range(nb):
+                    thetas[c, k, i0 + b] = th[c, :, b]
+                    seen[c, k, i0 + b] = v[c, :, b]
+                    ends[c, k, i0 + b] = p[c, :, b]
+
+
+@_jit
+def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sliding, tip, cams, errors):
+    """errors (K, C + 1) <- mean distance end effector - target over the targets (K, M, 3) after
+    the gross move and after each correction (vmc.evaluation.positioning_error), compiled.
+
+    The learner's side sees the targets only through `_see` and the arm only through `_move`;
+    the distances are ground truth, for the evaluation.
+    """
+    K, M = targets.shape[0], targets.shape[1]
+    N, L = w.shape[1], theta.shape[2]
+    wm, norms = np.empty((4, N)), np.empty(N)
+    u, winner = np.empty((M, 4)), np.empty(M, dtype=np.int64)
+    th, p, v = np.empty((corrections + 1, L, _BLOCK)), np.empty((corrections + 1, 3, _BLOCK)), \
+        np.empty((corrections + 1, 4, _BLOCK))
+    for k in range(K):
+        for i in range(M):
+            _see(targets[k, i], cams, u[i])
+        _winners(wm, norms, _weighted_nodes(w[k], metric[k], wm, norms), u, winner)
+        errors[k, :] = 0.0
+        for i0 in range(0, M, _BLOCK):
+            nb = min(_BLOCK, M - i0)
+            _moves(w[k], theta[k], A[k], u, winner, i0, nb, origins, axes, sliding, tip, cams, th, p, v)
+            for c in range(corrections + 1):
+                for b in range(nb):
+                    x = targets[k, i0 + b]
+                    errors[k, c] += np.sqrt((p[c, 0, b] - x[0]) ** 2 + (p[c, 1, b] - x[1]) ** 2
+                                            + (p[c, 2, b] - x[2]) ** 2)
+        for c in range(corrections + 1):
+            errors[k, c] /= M
 
 
 # --- the glue: what vmc.learner calls ---------------------------------------------------------------
@@ -562,12 +725,16 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
     K, L = learner.K, learner.L
     ws = cfg.workspace
     if x is None:
-        draws = np.stack([rng.random((n, 3)) for rng in learner.train_rngs], axis=1)  # (n, K, 3)
-        targets = np.asarray(ws.low) + draws * ws.size
+        rngs = learner.train_rngs
+        targets = ws.sample(rngs[0], n)[:, None] if K == 1 else np.stack([ws.sample(rng, n) for rng in rngs], axis=1)
     else:
         targets = np.asarray(x, dtype=float).reshape(1, K, 3)
     sch = cfg.schedules
-    schedules = np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+    cached = getattr(learner, "_kernel_schedules", None)
+    if cached is None or cached[0] is not sch:  # by identity: cheap (set_schedules makes a new one)
+        cached = sch, np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+        learner._kernel_schedules = cached
+    schedules = cached[1]
     limit = -1.0 if cfg.max_theta_step is None else float(cfg.max_theta_step)
     last, last_s = np.empty((K, 12 + 2 * L)), np.empty(K, dtype=np.int64)
     args = (learner.w, learner.theta, learner.A, learner.metric, targets, schedules,
@@ -602,3 +769,12 @@ def position(learner, u: np.ndarray, corrections: int, network: slice | None = N
         np.empty((corrections + 1, K, M, 3))
     reach_many(w, theta, A, metric, u, int(corrections), *world_arrays(learner.world), winner, thetas, seen, ends)
     return (winner, thetas, seen), ends
+
+
+def errors(learner, targets: np.ndarray, corrections: int) -> np.ndarray:
+    """`vmc.evaluation.positioning_error` for the learner's own world, compiled: (K, C + 1)."""
+    targets = np.ascontiguousarray(targets, dtype=float)
+    out = np.empty((targets.shape[0], corrections + 1))
+    position_errors(learner.w, learner.theta, learner.A, learner.metric, targets, int(corrections),
+                    *world_arrays(learner.world), out)
+    return out
