@@ -265,7 +265,7 @@ class Panel:
                                           hint="Notice a change (arm or camera) from the images and re-learn "
                                                "quickly for a while."))
         self.rapid = c(gui.add_checkbox("Rapid learning", opt.rapid, hint="Learn in fewer movements: a head start for the "
-                                        "schedules and a memory of the moves for the poses (vmc.rapid)."))
+                                        "schedules, replayed targets and a self-model from the moves (vmc.rapid)."))
         self.input_map = c(gui.add_dropdown("Input map", tuple(MAP_CHOICES.values()),
                                             initial_value=MAP_CHOICES[opt.input_map],
                                             hint="The book's Kohonen lattice, or a neural gas (nodes without a "

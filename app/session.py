@@ -77,7 +77,7 @@ class Options:
     pixels: int = 512  # pixels across each sensor
     noise_px: float = 0.0  # Gaussian image noise, in pixels
     relearn: bool = False  # fast re-learning after a change noticed from the cameras (vmc.relearn)
-    rapid: bool = False  # rapid learning: the schedules' head start and the pose memory (vmc.rapid)
+    rapid: bool = False  # rapid learning: head start, replayed targets, self-model (vmc.rapid)
     input_map: str = "lattice"  # "lattice" (Kohonen, the book) or "gas" (neural gas)
 
     def __post_init__(self):

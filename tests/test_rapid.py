@@ -7,6 +7,7 @@ from vmc import Config, ConfigError, Learner, positioning_error
 from vmc.config import Schedules
 from vmc.config_file import config_from_dict, config_to_dict
 from vmc.persistence import load_learner, map_bytes
+from vmc import self_model
 from vmc.rapid import KneeSchedule, RapidConfig
 from vmc.relearn import RelearnConfig
 from vmc.variants import movements_to, parse_variant, run_variant, Change, table
@@ -45,6 +46,11 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"input_knee": 0}, "rapid input_knee must be > 0"),
     ({"output_progress": 0}, "rapid output_progress must be > 0"),
     ({"memory": "yes"}, "rapid memory must be True or False"),
+    ({"self_model": 1}, "rapid self_model must be True or False"),
+    ({"replay": -1}, "rapid replay must be >= 0"),
+    ({"replay_buffer": 0}, "rapid replay_buffer must be >= 1"),
+    ({"model_trust": 0}, "rapid model_trust must be > 0"),
+    ({"model_decay": 2}, "rapid model_decay must be <= 1"),
 ])
 def test_bad_rapid_values_are_refused_in_one_line(changes, message):
     with pytest.raises(ConfigError, match=message) as e:
@@ -55,7 +61,7 @@ def test_bad_rapid_values_are_refused_in_one_line(changes, message):
 
 
 def test_memory_pulls_poses_from_the_moves_only_and_skips_unseen_ones():
-    learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1)))
+    learner = Learner(Config(rapid=RapidConfig(memory=True, replay=0), seeds=(0, 1)))
     learner.step(5)
     assert (learner.rapid.weight > 0).any() and np.isfinite(learner.rapid.poses).all()
     weight = learner.rapid.weight.copy()
@@ -69,13 +75,16 @@ def test_memory_pulls_poses_from_the_moves_only_and_skips_unseen_ones():
 
 
 def test_memory_is_emptied_at_an_alarm_of_fast_relearning():
-    learner = Learner(Config(rapid=RapidConfig(), relearn=RelearnConfig(warmup=0, window=5, reference=20, factor=1.5),
-                             seeds=(0,)))
+    learner = Learner(Config(rapid=RapidConfig(memory=True),
+                             relearn=RelearnConfig(warmup=0, window=5, reference=20, factor=1.5), seeds=(0,)))
     learner.step(60)
     learner.extend_last_segment(0.15)
     learner.step(15)
     assert learner.relearn.alarms, "the large extension should raise an alarm"
     assert learner.rapid.cleared and learner.rapid.cleared[0][1] == learner.relearn.alarms[0][1]
+    # The self-model and the replayed targets were emptied too: they showed the old arm.
+    at = learner.relearn.alarms[0][1]
+    assert np.isfinite(learner.rapid.targets[0]).all(-1).sum() == learner.t - at
 
 
 def test_rapid_learner_saves_and_loads_bit_for_bit():
@@ -100,34 +109,47 @@ def test_config_file_key_and_variant_token():
     assert config.rapid == RapidConfig() and config.relearn == RelearnConfig()
 
 
-def test_rapid_is_below_two_percent_after_300_movements():
+def test_self_model_fitted_from_moves_predicts_images_and_jacobians():
+    """From 60 commanded poses and their images alone, the model of vmc.self_model predicts where the
+    cameras see the hand for new poses, and d image / dθ, to the precision of the arithmetic."""
+    learner = Learner(Config(seeds=(0,)))
+    prismatic = np.asarray(learner.world.arm.prismatic)
+    rng = np.random.default_rng(1)
+    theta = learner.theta[0][:60] + rng.normal(0, 0.05, (60, 3))
+    v = learner.world.move(theta)
+    centre, scale = learner.w[0].mean(0), learner.w[0].std(0)
+    F = self_model.n_features(prismatic)
+    gram = np.zeros((1, 2, 3 * F, 3 * F))
+    for j in range(len(theta)):
+        self_model.gram_update(gram, self_model.features(theta[j:j + 1], prismatic), (v[j:j + 1] - centre) / scale,
+                               np.ones(1))
+    z = self_model.fit(gram)
+    test = learner.theta[0] + rng.normal(0, 0.02, (336, 3))
+    phi, dphi = self_model.features(test[None], prismatic, derivatives=True)
+    image, jac = self_model.predict(z, phi, dphi)
+    assert np.abs(image[0] * scale + centre - learner.world.move(test)).max() < 1e-6
+    e = np.eye(3) * 1e-6
+    true = np.stack([(learner.world.move(test + e[i]) - learner.world.move(test - e[i])) / 2e-6 for i in range(3)], -1)
+    assert np.abs(jac[0] * scale[:, None] - true).max() < 1e-4 * np.abs(true).max()
+
+
+def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
     """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
 
-    Measured: median 0.0144-0.016 (every seed below 0.023) after 300 steps, where the book's rule is at
-    0.047; the margins leave room for the spread of 1000 evaluation targets."""
+    Measured: median 0.0014, worst seed 0.0016 (4 seeds) after 300 steps, where the book's rule is
+    at 0.047; the bound is 1 % of the work space (0.007), and the 0.3 % the issue asks for by 1000."""
     learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
     learner.step(300)
     e = positioning_error(learner, 1000, corrections=1)[:, 1]
-    assert np.median(e) < 0.02 and e.max() < 0.04
-    assert not learner.diverged.any()
-
-
-@pytest.mark.slow
-def test_rapid_is_below_half_a_percent_after_a_thousand_movements():
-    """Measured (8 seeds, 1000 targets): median 0.0027, worst seed 0.0043 after 1000 steps, where the
-    book's rule is at 0.020 (and first below 1 % after 2200 steps)."""
-    learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
-    learner.step(1000)
-    e = positioning_error(learner, 1000, corrections=1)[:, 1]
-    assert np.median(e) < 0.0035 and e.max() < 0.006
-    assert not learner.diverged.any()
+    assert np.median(e) < 0.0021 and e.max() < 0.007
+    assert learner.rapid.trusted.all() and not learner.diverged.any()
 
 
 def test_compare_table_counts_movements_to_one_and_a_third_percent():
     config = Config(rapid=RapidConfig(), seeds=(0, 1))
-    result = run_variant(config, steps=400, change=Change("none"), eval_every=50, eval_targets=300, name="rapid")
-    median, last = movements_to(result.curve, 0.05)  # 5 %: within 400 steps for every seed
-    assert 0 < median <= last <= 400
+    result = run_variant(config, steps=200, change=Change("none"), eval_every=50, eval_targets=300, name="rapid")
+    median, last = movements_to(result.curve, 0.05)  # 5 %: within 200 steps for every seed
+    assert 0 < median <= last <= 200
     assert np.isnan(movements_to(result.curve, 0.0001)[0])
     text = table([result])
     header, _, row = text.split("\n")[:3]

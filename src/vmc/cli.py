@@ -153,8 +153,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     x.add_argument("--relearn", action="store_true",
                    help="notice a sudden change from the cameras and re-learn fast (vmc.relearn)")
     x.add_argument("--rapid", action="store_true",
-                   help="learn to reach in hundreds of movements: shorter schedules and a memory of the moves "
-                        "for the poses (vmc.rapid)")
+                   help="learn to reach in hundreds of movements: shorter schedules, replayed targets and a "
+                        "self-model fitted from the moves (vmc.rapid)")
     x.add_argument("--input-map", choices=("lattice", "gas"), default="lattice",
                    help="the book's Kohonen lattice (default) or a neural gas")
     x.add_argument("--nodes", type=_int_at_least(2), default=None, metavar="N",

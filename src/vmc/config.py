@@ -191,7 +191,7 @@ class Config:
     sensors: tuple | None = None
     # Fast re-learning after a change noticed from the cameras (vmc.relearn); None: the book's rule.
     relearn: RelearnConfig | None = None
-    # Rapid learning: shorter schedules and a memory of the moves for the poses (vmc.rapid); None: the book's.
+    # Rapid learning: shorter schedules, replayed targets, a self-model from the moves (vmc.rapid); None: the book's.
     rapid: RapidConfig | None = None
     # Input map: "lattice" (the book's Kohonen lattice) or "gas" (neural gas, vmc.neural_gas; the
     # node count is that of lattice_shape, its geometry unused); `gas` its λ schedules.

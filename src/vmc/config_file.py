@@ -12,7 +12,7 @@ The file has up to nine tables; every key is optional and defaults to the book's
     [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
                  min_delta_v, seeds, input_map ("lattice" | "gas"); for redundant arms null_space
                  ("none" | "learned"), null_space_gain, midrange_gain, null_space_explore;
-                 rapid (true: vmc.rapid's shorter schedules and pose memory)
+                 rapid (true: vmc.rapid's shorter schedules, replayed targets, self-model)
     [sensors]    camera1 / camera2 = {pixels, mode, noise_std, centroid_precision, half_width, margin}
                  (vmc.sensors.SensorModel; a camera left out is an ideal pinhole)
     [relearn]    enabled (default true once the table is there) and any RelearnConfig field

@@ -59,8 +59,9 @@ CORE_STATE = ("w", "theta", "A", "metric", "guard_count", "unseen_count", "diver
 # Learner attributes that are not state: rebuilt from the configuration, or saved on their own.
 _NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_k", "_d2", "K", "N", "L"}
 # State added after map format 1 began: a map without it starts from the fresh learner's value.
-# (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map.)
-_LATER_STATE = ("relearn.past_",)
+# (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map;
+# rapid learning's self-model and replayed targets, which a map saved before them starts afresh.)
+_LATER_STATE = ("relearn.past_", "rapid.")
 _ARM_ARRAYS = ("origins", "axes", "prismatic", "tip", "lower", "upper")
 _MAX_NAME = 128
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._ -]*$")
