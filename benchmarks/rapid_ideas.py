@@ -1,6 +1,6 @@
 """What each rapid-learning idea gives (issue 15): median error after one correction over seeds.
 
-    python benchmarks/rapid_ideas.py [--seeds 8] [--steps 100,300,1000] [--only NAME ...]
+    python benchmarks/rapid_ideas.py [--seeds 8] [--steps 100,300,1000] [--only NAME ...] [--out FILE]
 
 Each idea is a Config; every run starts from the same seeds and evaluates on 1000 fresh targets
 (the evaluation generators, never the training ones) after each number of steps, the way
@@ -10,6 +10,7 @@ the worst seed at the last, and seeds that diverged.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
@@ -17,23 +18,37 @@ import numpy as np
 
 from vmc import Config, Learner, positioning_error
 from vmc.rapid import RapidConfig
+from vmc.sensors import SensorModel
 
 
-def ideas() -> dict[str, Config]:
-    base = Config()
+def ideas(arm: str = "arm3") -> dict[str, Config]:
+    """Every idea that still has code, by the name docs/beyond-the-book.md gives it."""
+    base = Config(arm=arm)
+    book = base.schedules
+    previous = dict(input_knee=700, memory=True, self_model=False, replay=0)  # rapid before the self-model
+    chosen = RapidConfig()
+
+    def rapid(**changes) -> Config:
+        return base.replace(rapid=dataclasses.replace(chosen, **changes))
+
     return {
         "book": base,
-        "book, t_max 2000": base.replace(schedules=base.schedules.with_t_max(2000)),
-        "rapid (head start + pose memory)": base.replace(rapid=RapidConfig()),
-        "rapid, head start alone": base.replace(rapid=RapidConfig(memory=False)),
-        "rapid + self-model": base.replace(rapid=RapidConfig(self_model=True)),
-        "rapid + self-model, no memory": base.replace(rapid=RapidConfig(self_model=True, memory=False)),
-        "rapid + self-model + replay 4": base.replace(rapid=RapidConfig(self_model=True, memory=False, replay=4)),
-        "rapid + self-model + replay 16": base.replace(rapid=RapidConfig(self_model=True, memory=False, replay=16)),
-        "rapid + self-model + replay 16, input knee 300": base.replace(rapid=RapidConfig(
-            self_model=True, memory=False, replay=16, input_knee=300)),
-        "self-model, book schedules": base.replace(rapid=RapidConfig(self_model=True, memory=False,
-                                                                     input_knee=None, output_knee=None)),
+        "book, t_max 2000": base.replace(schedules=book.with_t_max(2000)),
+        "head start 700 / 1500 alone": rapid(input_knee=700, self_model=False, replay=0),
+        "head start 300 / 1500 alone": rapid(self_model=False, replay=0),
+        "previous rapid: head start 700 / 1500 + pose memory": rapid(**previous),
+        "head start 300 + replay 16 (no self-model)": rapid(self_model=False),
+        "self-model, book schedules, no replay": rapid(input_knee=None, output_knee=None, replay=0),
+        "self-model + head start 700, no replay": rapid(input_knee=700, replay=0),
+        "self-model + head start 300, no replay": rapid(replay=0),
+        "self-model + head start 300 + replay 4": rapid(replay=4),
+        "chosen: self-model + head start 300 + replay 16": base.replace(rapid=chosen),
+        "chosen, replay 32": rapid(replay=32),
+        "chosen, head start 150": rapid(input_knee=150),
+        "chosen + pose memory": rapid(memory=True),
+        "chosen, model trusted below 0.1 x the network's miss": rapid(model_trust=0.1),
+        "chosen, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
+            rapid=chosen, sensors=(SensorModel(512, "centroid", 0.3),) * 2),
     }
 
 
@@ -54,16 +69,23 @@ def main(argv=None) -> int:
     p.add_argument("--steps", default="100,300,1000")
     p.add_argument("--targets", type=int, default=1000)
     p.add_argument("--only", nargs="*", help="ideas whose name contains one of these")
+    p.add_argument("--out", help="also write the table (Markdown) to this file")
+    p.add_argument("--arm", default="arm3", help="arm3 or arm5 (on arm5 the self-model is off: vmc.rapid)")
     a = p.parse_args(argv)
     steps = [int(x) for x in a.steps.split(",")]
-    print(f"| idea | {' | '.join(str(s) for s in steps)} | worst seed at {steps[-1]} | diverged | s |")
-    print("|---" * (len(steps) + 4) + "|")
-    for name, config in ideas().items():
+    lines = [f"`python benchmarks/rapid_ideas.py {' '.join(argv if argv is not None else sys.argv[1:])}`", "",
+             f"| idea | {' | '.join(str(s) for s in steps)} | worst seed at {steps[-1]} | diverged | s |",
+             "|---" * (len(steps) + 4) + "|"]
+    print("\n".join(lines), flush=True)
+    for name, config in ideas(a.arm).items():
         if a.only and not any(o in name for o in a.only):
             continue
         medians, worst, diverged, secs = run(config, a.seeds, steps, a.targets)
-        print(f"| {name} | {' | '.join(f'{m:.4f}' for m in medians)} | {worst:.4f} | {diverged} | {secs:.0f} |",
-              flush=True)
+        lines.append(f"| {name} | {' | '.join(f'{m:.4f}' for m in medians)} | {worst:.4f} | {diverged} | {secs:.0f} |")
+        print(lines[-1], flush=True)
+        if a.out:
+            with open(a.out, "w") as f:
+                f.write("\n".join(lines) + "\n")
     return 0
 
 

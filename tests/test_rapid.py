@@ -45,7 +45,7 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"spacing_every": 2.5}, "rapid spacing_every must be a whole number"),
     ({"input_knee": 0}, "rapid input_knee must be > 0"),
     ({"output_progress": 0}, "rapid output_progress must be > 0"),
-    ({"memory": "yes"}, "rapid memory must be True or False"),
+    ({"memory": "yes"}, "rapid memory must be True, False or None"),
     ({"self_model": 1}, "rapid self_model must be True or False"),
     ({"replay": -1}, "rapid replay must be >= 0"),
     ({"replay_buffer": 0}, "rapid replay_buffer must be >= 1"),
@@ -131,6 +131,17 @@ def test_self_model_fitted_from_moves_predicts_images_and_jacobians():
     e = np.eye(3) * 1e-6
     true = np.stack([(learner.world.move(test + e[i]) - learner.world.move(test - e[i])) / 2e-6 for i in range(3)], -1)
     assert np.abs(jac[0] * scale[:, None] - true).max() < 1e-4 * np.abs(true).max()
+
+
+def test_a_redundant_arm_gets_the_pose_memory_instead_of_a_self_model():
+    """Its moves span a 3-D part of its 5-D joint space: a model fitted to them is free in the rest."""
+    learner = Learner(Config(arm="arm5", rapid=RapidConfig(replay=0), seeds=(0,)))
+    learner.step(20)
+    assert not learner.rapid.modelled(learner) and learner.rapid.gram is None
+    assert (learner.rapid.weight > 0).any()
+    arm3 = Learner(Config(rapid=RapidConfig(), seeds=(0,)))
+    off = Learner(Config(rapid=RapidConfig(self_model=False), seeds=(0,)))
+    assert arm3.rapid.modelled(arm3) and not off.rapid.modelled(off)
 
 
 def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():

@@ -2,7 +2,8 @@
 
 Changes to the book's learning, all from what the learner already has — the camera images
 u, v_i, v_f and the joint angles θ_i, θ_f it commanded. The first three are on by default
-(`RapidConfig()`); the pose memory is the previous version's way to the poses, kept as an option.
+(`RapidConfig()`); the pose memory, the previous version's way to the poses, takes the self-model's
+place where an arm has none.
 
 **A head start for the schedules.** The book's ε, ε', σ, σ' each run x_i (x_f / x_i)^p with
 p = t / t_max over t_max = 10 000 steps. Here p rises to `input_progress` within `input_knee`
@@ -31,10 +32,13 @@ camera metric (for a redundant arm this keeps A_r's null-space part: vmc.redunda
 stand). The book's rule still runs underneath, unchanged. For `model_fast_steps` (1000) steps after
 the start or an alarm the model is refitted and used every step, then every `model_every` (10).
 A chain with more than `model_max_features` (250) features (3 per turning joint, multiplied: a
-6- or 7-joint arm) has no self-model; an arm outside its form (mimic joints) gets one that
-predicts badly and is never trusted.
+6- or 7-joint arm) has no self-model, and neither has a redundant arm (more joints than the input
+map has dimensions): its moves span only a 3-D part of its joint space, and the fitted model is
+free, and wrong, in the other directions. An arm outside the model's form (mimic joints) gets one
+that predicts badly and is never trusted.
 
-**Pose memory** (`memory=True`, off by default). Every node r keeps a decaying, kernel-weighted
+**Pose memory** (`memory=None`, the default: where the arm has no self-model, e.g. the 5-joint
+arm; True / False: always / never). Every node r keeps a decaying, kernel-weighted
 memory of the moves seen near its w_r,
 
     S_r = Σ_j λ^(t-j) g_rj,  Θ_r = Σ_j λ^(t-j) g_rj θ_j,  V_r = Σ_j λ^(t-j) g_rj v_j,
@@ -108,22 +112,22 @@ class RapidConfig:
 
     input_knee, input_progress: ε and σ (input map) reach progress p = input_progress after
     input_knee steps (None: the schedules as configured); output_knee, output_progress: the same
-    for ε' and σ' (output maps). memory: the pose memory on; decay: λ of the memory per step, in
-    (0, 1]; radius: ρ of its kernel in node spacings, capped at miss_radius × the median gross
-    miss (None: no cap); prior: c, the weight of a node's own θ_r against the remembered moves
-    (> 0); spacing_every: steps between measurements of the node spacing. self_model: the
-    self-model on; model_decay: its forgetting per step; model_trust: used while its median miss
-    is below this times the network's; model_step: its largest pose step (rad); model_every,
-    model_fast_steps: used every step for this many steps after a fresh start, then every
-    model_every; model_max_features: no model for larger chains. replay: targets replayed through
-    step 6 per step (0: none), from the last replay_buffer seen.
+    for ε' and σ' (output maps). memory: the pose memory on (None: where there is no self-model);
+    decay: λ of the memory per step, in (0, 1]; radius: ρ of its kernel in node spacings, capped
+    at miss_radius × the median gross miss (None: no cap); prior: c, the weight of a node's own
+    θ_r against the remembered moves (> 0); spacing_every: steps between measurements of the node
+    spacing. self_model: the self-model on; model_decay: its forgetting per step; model_trust:
+    used while its median miss is below this times the network's; model_step: its largest pose
+    step (rad); model_fast_steps, model_every: used every step for this many steps after a fresh
+    start, then every model_every; model_max_features: no model for larger chains. replay:
+    targets replayed through step 6 per step (0: none), from the last replay_buffer seen.
     """
 
     input_knee: float | None = 300
     output_knee: float | None = 1500
     input_progress: float = 0.6
     output_progress: float = 0.8
-    memory: bool = False
+    memory: bool | None = None
     decay: float = 0.98
     radius: float = 0.5
     miss_radius: float | None = 1.0
@@ -145,8 +149,9 @@ class RapidConfig:
                 object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True))
         for name in ("input_progress", "output_progress"):
             object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True, maximum=1))
-        if not isinstance(self.memory, (bool, np.bool_)):
-            raise ConfigError(f"rapid memory must be True or False, got {self.memory!r}")
+        if self.memory is not None and not isinstance(self.memory, (bool, np.bool_)):
+            raise ConfigError(f"rapid memory must be True, False or None (where there is no self-model), "
+                              f"got {self.memory!r}")
         object.__setattr__(self, "decay", number("rapid decay", self.decay, positive=True, maximum=1))
         object.__setattr__(self, "radius", number("rapid radius", self.radius, positive=True))
         object.__setattr__(self, "prior", number("rapid prior", self.prior, positive=True))
@@ -217,9 +222,9 @@ class PoseMemory:
             fired = learner.relearn.since == t  # an alarm this step: the old moves are out of date
         if c.replay:
             self._replay(learner, move, fired)
-        if c.memory:
+        if c.memory or (c.memory is None and not self.modelled(learner)):
             self._remember(learner, move, fired)
-        if c.self_model:
+        if self.modelled(learner):
             self._model_step(learner, move, fired)
 
     def _replay(self, learner, move, fired) -> None:
@@ -241,6 +246,16 @@ class PoseMemory:
             dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
             h, _ = learner._neighbourhoods(dist2.argmin(-1), dist2)
             learner.w += (h * seen[:, None])[..., None] * diff
+
+    def modelled(self, learner) -> bool:
+        """Whether this learner's arm gets a self-model: on, at most model_max_features features,
+        and not redundant (more joints than the input map has dimensions: its moves span only a
+        3-D part of its joint space, and a model fitted to them is free, and wrong, in the other
+        directions; measured on the 5-joint arm: 0.17 after 300 steps, not 0.02)."""
+        c = self.config
+        prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
+        return bool(c.self_model and n_features(prismatic) <= c.model_max_features
+                    and learner.L <= len(learner.config.lattice_shape))
 
     def _typical_miss(self) -> np.ndarray:
         """(K,) the median gross miss of the last steps (NaN where none was seen)."""
@@ -290,8 +305,6 @@ class PoseMemory:
         c = self.config
         prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
         F = n_features(prismatic)
-        if 3 * F > 3 * c.model_max_features:
-            return  # too many joints for a tensor-product model (e.g. a 7-joint arm: 2187 features)
         K, t = len(learner.w), learner.t
         if self.gram is None:
             self.gram = np.zeros((K, 2, 3 * F, 3 * F))
