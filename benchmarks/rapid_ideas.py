@@ -34,19 +34,17 @@ def ideas(arm: str = "arm3") -> dict[str, Config]:
     return {
         "book": base,
         "book, t_max 2000": base.replace(schedules=book.with_t_max(2000)),
-        "head start 700 / 1500 alone": rapid(input_knee=700, self_model=False, replay=0),
-        "head start 300 / 1500 alone": rapid(self_model=False, replay=0),
+        "head start 300 / 1500 alone": rapid(self_model=False, replay=0, memory=False),
         "previous rapid: head start 700 / 1500 + pose memory": rapid(**previous),
-        "head start 300 + replay 16 (no self-model)": rapid(self_model=False),
+        "head start 300 + replay 16 (no self-model)": rapid(self_model=False, memory=False),
+        "head start 300 + replay 16 + pose memory (no self-model: the 5-joint arm's)": rapid(self_model=False),
         "self-model, book schedules, no replay": rapid(input_knee=None, output_knee=None, replay=0),
-        "self-model + head start 700, no replay": rapid(input_knee=700, replay=0),
         "self-model + head start 300, no replay": rapid(replay=0),
         "self-model + head start 300 + replay 4": rapid(replay=4),
         "chosen: self-model + head start 300 + replay 16": base.replace(rapid=chosen),
         "chosen, replay 32": rapid(replay=32),
         "chosen, head start 150": rapid(input_knee=150),
         "chosen + pose memory": rapid(memory=True),
-        "chosen, model trusted below 0.1 x the network's miss": rapid(model_trust=0.1),
         "chosen, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
             rapid=chosen, sensors=(SensorModel(512, "centroid", 0.3),) * 2),
     }

@@ -204,7 +204,8 @@ class PoseMemory:
         self.gram = self.model = self.centre = self.scale = None
         self.model_errors = np.full((K, _MISSES), np.nan)
         self.trusted = np.zeros(K, dtype=bool)
-        self.model_since = np.zeros(K, dtype=np.int64)  # the step it started afresh (0, or an alarm)
+        self.model_since = np.zeros(K, dtype=np.int64)  # the step it started afresh (0, an alarm, a failure)
+        self.restarts: list[tuple[int, int]] = []  # (network, step) where a trusted model failed
         # The input map's replay: the images of the last targets (a ring), and its own generator.
         self.targets = np.full((K, config.replay_buffer, 4), np.nan)
         self.replay_rng = np.random.default_rng(20261216)
@@ -235,10 +236,13 @@ class PoseMemory:
         self.targets[fired] = np.nan
         self.targets[fired, t % c.replay_buffer] = move.u[fired]
         count = min(t + 1, c.replay_buffer)
+        # Never more replays than a quarter of the targets kept: after a fresh start (t = 0 or an
+        # alarm) 16 draws from a handful of targets at a large ε would pull the map onto them.
+        replays = min(c.replay, int(np.isfinite(self.targets[..., 0]).sum(1).min()) // 4)
         active = ~learner.diverged
         k = np.arange(len(learner.w))
         m = learner.metric
-        for _ in range(c.replay):
+        for _ in range(replays):
             u = self.targets[k, self.replay_rng.integers(0, count, len(k))]
             seen = np.isfinite(u).all(-1) & active
             u = np.where(seen[:, None], u, 0.0)
@@ -309,7 +313,9 @@ class PoseMemory:
         if self.gram is None:
             self.gram = np.zeros((K, 2, 3 * F, 3 * F))
             self.centre, self.scale = learner.w.mean(1), learner.w.std(1) + 1e-12
-        for k in np.flatnonzero(fired):
+        # At an alarm, start afresh — unless the model noticed the change itself and started afresh
+        # within the last 50 steps (it notices at the first move; the alarm comes ~10 steps later).
+        for k in np.flatnonzero(fired & (t - self.model_since >= _MISSES)):
             self.gram[k], self.model_errors[k], self.model_since[k] = 0.0, np.nan, t
             if self.model is not None:
                 self.model[k] = np.nan
@@ -320,7 +326,16 @@ class PoseMemory:
             with np.errstate(all="ignore"):
                 predicted = predict(self.model, features(move.theta_gross, prismatic))
                 err = (predicted - norm(move.v_gross)) * self.scale
-                self.model_errors[:, t % _MISSES] = np.sqrt(np.einsum("ki,ki,ki->k", err, err, m))
+                now = np.sqrt(np.einsum("ki,ki,ki->k", err, err, m))
+            self.model_errors[:, t % _MISSES] = now
+            # A trusted model that misses this move by more than it may: the arm or a camera has
+            # changed (or the model was wrong). It starts afresh at once, before the inconsistent
+            # moves rotate its eigenvector (the fit is flat in some directions: a gap of 1e-9).
+            failed = self.trusted & (now > c.model_trust * self._typical_miss())
+            for k in np.flatnonzero(failed):
+                self.gram[k], self.model_errors[k], self.model_since[k], self.model[k] = 0.0, np.nan, t, np.nan
+                self.trusted[k] = False
+                self.restarts.append((int(k), int(t)))
         self.gram *= c.model_decay
         for v, theta in ((move.v_gross, move.theta_gross), (move.v_final, move.theta_final)):
             seen = np.isfinite(v).all(-1) & np.isfinite(theta).all(-1) & active
