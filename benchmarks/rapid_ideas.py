@@ -32,8 +32,8 @@ def ideas(arm: str = "arm3") -> dict[str, Config]:
         return base.replace(rapid=dataclasses.replace(chosen, **changes))
 
     return {
-        "book": base,
-        "book, t_max 2000": base.replace(schedules=book.with_t_max(2000)),
+        "default (vmc's rule)": base,
+        "default, t_max 2000": base.replace(schedules=book.with_t_max(2000)),
         "head start 300 / 1500 alone": rapid(self_model=False, replay=0, memory=False),
         "previous rapid: head start 700 / 1500 + pose memory": rapid(**previous),
         "head start 300 + replay 16 (no self-model)": rapid(self_model=False, memory=False),

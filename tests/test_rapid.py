@@ -48,6 +48,7 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"memory": "yes"}, "rapid memory must be True, False or None"),
     ({"self_model": 1}, "rapid self_model must be True or False"),
     ({"replay": -1}, "rapid replay must be >= 0"),
+    ({"replay": 2.5}, "rapid replay must be a whole number"),
     ({"replay_buffer": 0}, "rapid replay_buffer must be >= 1"),
     ({"model_trust": 0}, "rapid model_trust must be > 0"),
     ({"model_decay": 2}, "rapid model_decay must be <= 1"),
@@ -85,6 +86,16 @@ def test_memory_is_emptied_at_an_alarm_of_fast_relearning():
     # The self-model and the replayed targets were emptied too: they showed the old arm.
     at = learner.relearn.alarms[0][1]
     assert np.isfinite(learner.rapid.targets[0]).all(-1).sum() == learner.t - at
+
+
+def test_a_trusted_self_model_starts_afresh_at_the_first_move_after_a_change():
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0,)))
+    learner.step(80)
+    assert learner.rapid.trusted[0] and not learner.rapid.restarts  # no false restart while learning
+    learner.extend_last_segment(0.05)
+    learner.step(1)
+    assert learner.rapid.restarts == [(0, 80)] and not learner.rapid.trusted[0]
+    assert np.isfinite(learner.theta).all() and np.isfinite(learner.A).all()
 
 
 def test_rapid_learner_saves_and_loads_bit_for_bit():
@@ -135,9 +146,10 @@ def test_self_model_fitted_from_moves_predicts_images_and_jacobians():
 
 def test_a_redundant_arm_gets_the_pose_memory_instead_of_a_self_model():
     """Its moves span a 3-D part of its 5-D joint space: a model fitted to them is free in the rest."""
-    learner = Learner(Config(arm="arm5", rapid=RapidConfig(replay=0), seeds=(0,)))
+    learner = Learner(Config(arm="arm5", rapid=RapidConfig(), seeds=(0,)))
     learner.step(20)
     assert not learner.rapid.modelled(learner) and learner.rapid.gram is None
+    assert learner.rapid.replays(learner) == 0 and np.isnan(learner.rapid.targets).all()
     assert (learner.rapid.weight > 0).any()
     arm3 = Learner(Config(rapid=RapidConfig(), seeds=(0,)))
     off = Learner(Config(rapid=RapidConfig(self_model=False), seeds=(0,)))
@@ -147,13 +159,25 @@ def test_a_redundant_arm_gets_the_pose_memory_instead_of_a_self_model():
 def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
     """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
 
-    Measured: median 0.0014, worst seed 0.0016 (4 seeds) after 300 steps, where the book's rule is
-    at 0.047; the bound is 1 % of the work space (0.007), and the 0.3 % the issue asks for by 1000."""
+    Measured (docs/curves/rapid): median 0.00127, worst seed 0.00159 after 300 steps, where vmc's
+    rule is at 0.047; asserted: the median below 0.3 % of the work space (0.0021, asked for by
+    1000 movements), every seed below 1 % (0.007, asked for by 300)."""
     learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
     learner.step(300)
     e = positioning_error(learner, 1000, corrections=1)[:, 1]
     assert np.median(e) < 0.0021 and e.max() < 0.007
     assert learner.rapid.trusted.all() and not learner.diverged.any()
+
+
+@pytest.mark.slow
+def test_rapid_is_below_a_third_of_a_percent_after_a_thousand_movements():
+    """Measured (8 seeds, 1000 targets; docs/curves/rapid): median 0.00067, worst seed 0.00071 after
+    1000 steps, where vmc's rule is at 0.020 (and first below 1 % after 2200 steps)."""
+    learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
+    learner.step(1000)
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert np.median(e) < 0.0021 * 0.6 and e.max() < 0.0021
+    assert not learner.diverged.any() and not learner.rapid.restarts
 
 
 def test_compare_table_counts_movements_to_one_and_a_third_percent():

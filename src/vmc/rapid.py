@@ -14,10 +14,11 @@ in the first hundreds of steps, and the late rule, from t = progress × t_max on
 
 **Replayed targets for the input map.** The input map (step 6) learns only where targets are
 seen; the images u of the last `replay_buffer` (1000) targets are kept, and after each step
-`replay` (16) of them, drawn at random, make step 6 again at this step's ε h_rs. The arm does not
-move for them: the map unfolds as if it had been shown 17 targets a step, so the nodes cover the
-work space sooner (what limits the error once the poses and Jacobians are right: the gross move's
-error grows with |u − w_s|²).
+`replay` (16) of them, drawn at random, make step 6 again at this step's ε h_rs (never more than
+a quarter of the targets kept). The arm does not move for them: the map unfolds as if it had been
+shown 17 targets a step, so the nodes cover the work space sooner (what limits the error once the
+poses and Jacobians are right: the gross move's error grows with |u − w_s|²). Only where there is a
+self-model (by default): without one the input map runs ahead of what the poses can follow.
 
 **A self-model** (vmc.self_model). Every move is an exact example (θ_j, v_j) of the camera-space
 forward map v = f(θ), whose form (not its numbers) follows from a serial chain seen by pinhole
@@ -120,7 +121,8 @@ class RapidConfig:
     used while its median miss is below this times the network's; model_step: its largest pose
     step (rad); model_fast_steps, model_every: used every step for this many steps after a fresh
     start, then every model_every; model_max_features: no model for larger chains. replay:
-    targets replayed through step 6 per step (0: none), from the last replay_buffer seen.
+    targets replayed through step 6 per step (0: none; None: 16 where there is a self-model, else
+    none), from the last replay_buffer seen.
     """
 
     input_knee: float | None = 300
@@ -140,7 +142,7 @@ class RapidConfig:
     model_max_features: int = 250
     model_every: int = 10
     model_fast_steps: int = 1000
-    replay: int = 16
+    replay: int | None = None
     replay_buffer: int = 1000
 
     def __post_init__(self):
@@ -167,7 +169,8 @@ class RapidConfig:
         object.__setattr__(self, "model_every", number("rapid model_every", self.model_every, minimum=1, integer=True))
         object.__setattr__(self, "model_fast_steps", number("rapid model_fast_steps", self.model_fast_steps, minimum=0,
                                                             integer=True))
-        object.__setattr__(self, "replay", number("rapid replay", self.replay, minimum=0, integer=True))
+        if self.replay is not None:
+            object.__setattr__(self, "replay", number("rapid replay", self.replay, minimum=0, integer=True))
         object.__setattr__(self, "replay_buffer", number("rapid replay_buffer", self.replay_buffer, minimum=1,
                                                         integer=True))
         object.__setattr__(self, "model_max_features", number("rapid model_max_features", self.model_max_features,
@@ -221,7 +224,7 @@ class PoseMemory:
         fired = np.zeros(len(w), dtype=bool)
         if learner.relearn is not None:
             fired = learner.relearn.since == t  # an alarm this step: the old moves are out of date
-        if c.replay:
+        if self.replays(learner):
             self._replay(learner, move, fired)
         if c.memory or (c.memory is None and not self.modelled(learner)):
             self._remember(learner, move, fired)
@@ -238,7 +241,7 @@ class PoseMemory:
         count = min(t + 1, c.replay_buffer)
         # Never more replays than a quarter of the targets kept: after a fresh start (t = 0 or an
         # alarm) 16 draws from a handful of targets at a large ε would pull the map onto them.
-        replays = min(c.replay, int(np.isfinite(self.targets[..., 0]).sum(1).min()) // 4)
+        replays = min(self.replays(learner), int(np.isfinite(self.targets[..., 0]).sum(1).min()) // 4)
         active = ~learner.diverged
         k = np.arange(len(learner.w))
         m = learner.metric
@@ -250,6 +253,14 @@ class PoseMemory:
             dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
             h, _ = learner._neighbourhoods(dist2.argmin(-1), dist2)
             learner.w += (h * seen[:, None])[..., None] * diff
+
+    def replays(self, learner) -> int:
+        """Targets replayed per step: `replay`, or (None) 16 where there is a self-model and none
+        where there is not (without it the input map runs ahead of the poses: 0.046 after 300
+        steps against 0.027 without replay, 3-joint arm; 5-joint arm with the pose memory: 0.0048
+        after 1000 against 0.0035)."""
+        c = self.config
+        return c.replay if c.replay is not None else (16 if self.modelled(learner) else 0)
 
     def modelled(self, learner) -> bool:
         """Whether this learner's arm gets a self-model: on, at most model_max_features features,
