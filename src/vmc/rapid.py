@@ -146,35 +146,26 @@ class RapidConfig:
     replay_buffer: int = 1000
 
     def __post_init__(self):
-        for name in ("input_knee", "output_knee"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True))
-        for name in ("input_progress", "output_progress"):
-            object.__setattr__(self, name, number(f"rapid {name}", getattr(self, name), positive=True, maximum=1))
+        # name: the checks of vmc.checks.number; None may stand for the optional ones.
+        checks = {"input_knee": dict(positive=True), "output_knee": dict(positive=True),
+                  "input_progress": dict(positive=True, maximum=1), "output_progress": dict(positive=True, maximum=1),
+                  "decay": dict(positive=True, maximum=1), "radius": dict(positive=True),
+                  "prior": dict(positive=True), "miss_radius": dict(positive=True),
+                  "spacing_every": dict(minimum=1, integer=True), "model_decay": dict(positive=True, maximum=1),
+                  "model_trust": dict(positive=True), "model_step": dict(positive=True),
+                  "model_every": dict(minimum=1, integer=True), "model_fast_steps": dict(minimum=0, integer=True),
+                  "model_max_features": dict(minimum=1, integer=True), "replay": dict(minimum=0, integer=True),
+                  "replay_buffer": dict(minimum=1, integer=True)}
+        optional = {"input_knee", "output_knee", "miss_radius", "replay"}
+        for name, kind in checks.items():
+            value = getattr(self, name)
+            if not (value is None and name in optional):
+                object.__setattr__(self, name, number(f"rapid {name}", value, **kind))
         if self.memory is not None and not isinstance(self.memory, (bool, np.bool_)):
             raise ConfigError(f"rapid memory must be True, False or None (where there is no self-model), "
                               f"got {self.memory!r}")
-        object.__setattr__(self, "decay", number("rapid decay", self.decay, positive=True, maximum=1))
-        object.__setattr__(self, "radius", number("rapid radius", self.radius, positive=True))
-        object.__setattr__(self, "prior", number("rapid prior", self.prior, positive=True))
-        if self.miss_radius is not None:
-            object.__setattr__(self, "miss_radius", number("rapid miss_radius", self.miss_radius, positive=True))
-        object.__setattr__(self, "spacing_every", number("rapid spacing_every", self.spacing_every, minimum=1,
-                                                         integer=True))
         if not isinstance(self.self_model, (bool, np.bool_)):
             raise ConfigError(f"rapid self_model must be True or False, got {self.self_model!r}")
-        object.__setattr__(self, "model_decay", number("rapid model_decay", self.model_decay, positive=True, maximum=1))
-        object.__setattr__(self, "model_trust", number("rapid model_trust", self.model_trust, positive=True))
-        object.__setattr__(self, "model_step", number("rapid model_step", self.model_step, positive=True))
-        object.__setattr__(self, "model_every", number("rapid model_every", self.model_every, minimum=1, integer=True))
-        object.__setattr__(self, "model_fast_steps", number("rapid model_fast_steps", self.model_fast_steps, minimum=0,
-                                                            integer=True))
-        if self.replay is not None:
-            object.__setattr__(self, "replay", number("rapid replay", self.replay, minimum=0, integer=True))
-        object.__setattr__(self, "replay_buffer", number("rapid replay_buffer", self.replay_buffer, minimum=1,
-                                                        integer=True))
-        object.__setattr__(self, "model_max_features", number("rapid model_max_features", self.model_max_features,
-                                                              minimum=1, integer=True))
 
     def schedules(self, schedules):
         """The learner's `Schedules` with this option's head start (ε, σ: input; ε', σ': output)."""
