@@ -46,6 +46,8 @@ def ideas(arm: str = "arm3") -> dict[str, Config]:
         "chosen, replay 32": rapid(replay=32),
         "chosen, head start 150": rapid(input_knee=150),
         "chosen + pose memory": rapid(memory=True),
+        "default, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
+            sensors=(SensorModel(512, "centroid", 0.3),) * 2),
         "chosen, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
             rapid=chosen, sensors=(SensorModel(512, "centroid", 0.3),) * 2),
     }
