@@ -1,4 +1,4 @@
-"""Rapid learning (vmc.rapid): knee schedules, the pose memory, and what real runs reach with it."""
+"""Rapid learning (vmc.rapid, vmc.self_model): knee schedules, pose memory, self-model, real runs."""
 
 import numpy as np
 import pytest
