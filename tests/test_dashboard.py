@@ -117,12 +117,12 @@ def test_run_pauses_at_t_max_and_keeps_going_on_request(app, page):
 
 
 def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, page):
-    # A long run: the compiled rule would reach the pause at t_max = 10 000 within the 3 s.
-    app.session.set_schedules(t_max=10_000_000)
+    # Measured past t_max, where the schedules hold their final values: the compiled rule reaches
+    # t_max = 10 000 within a second, and a t_max far off would keep ε and σ at their initial
+    # values for thousands of steps (where A_r grows without bound, in the NumPy rule as well).
+    app.panel.run()  # start the learner process once and train to t_max, then measure a fresh start
+    assert wait_until(lambda: app.session.learner.t >= 10_000 and not app.session.running, 60)
     try:
-        app.panel.run()  # start the learner process once, then measure a fresh start
-        assert wait_until(lambda: app.session.snapshot().rate > 0, 60)
-        app.session.pause()
         page.get_by_role("button", name="Run").click()
         assert wait_until(lambda: app.session.running, 5)
         start = time.monotonic()
@@ -136,7 +136,7 @@ def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, pag
         assert shown(page, "steps/s")
     finally:
         app.session.pause()
-        app.session.set_schedules(t_max=10_000)
+    assert re.search(r"([\d,]+) steps/s", line), line
     shown_rate = float(re.search(r"([\d,]+) steps/s", line).group(1).replace(",", ""))
     # The learner's true rate over the last 1.5 s (what the readout averages over).
     (t0, n0), (t1, n1) = next(s for s in samples if s[0] >= samples[-1][0] - 1.5), samples[-1]
