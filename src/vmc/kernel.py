@@ -437,6 +437,14 @@ def _update(k, s, w, theta, A, table_i, d2i, u, t_star, A_star, learn_w, learn_t
 
 
 @_jit
+def _step_scratch(L, d2_size):
+    """The buffers one learning step works in, made once per call of `learn`/`learn_redundant`:
+    the neighbourhood row (2, d2_size); u, θ_i, θ_f, v_i, v_f, θ*, p; A* (L, 4)."""
+    return (np.empty((2, d2_size)), np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
+            np.empty(L), np.empty(3), np.empty((L, 4)))
+
+
+@_jit
 def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen, diverged_at,
           origins, axes, sliding, tip, cams, last, last_s):
     """n learning steps of K networks with targets (n, K, 3), changing the state arrays in place.
@@ -447,10 +455,7 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
     """
     n, K = targets.shape[0], targets.shape[1]
     L = theta.shape[2]
-    table = np.empty((2, d2_size))
-    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                          np.empty(L), np.empty(3))
-    A_star = np.empty((L, 4))
+    table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
     for i in range(n):
         _neighbourhood_row(schedules, float(t0 + i), table)
         for k in range(K):
@@ -469,10 +474,7 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
     last_P (K, L, L) gets the last step's null-space projectors."""
     n, K = targets.shape[0], targets.shape[1]
     N, L = theta.shape[1], theta.shape[2]
-    table = np.empty((2, d2_size))
-    u, th_i, th_f, v_i, v_f, t_star, p = (np.empty(4), np.empty(L), np.empty(L), np.empty(4), np.empty(4),
-                                          np.empty(L), np.empty(3))
-    A_star = np.empty((L, 4))
+    table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
     B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
     d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
     for i in range(n):
