@@ -491,11 +491,10 @@ def cmd_curve(args) -> int:
     if args.shift_at is not None:
         from .variants import change_from_args, curve_with_change
 
-        results = []
-        written = curve_with_change(config, change_from_args(args, args.steps), args, Progress("curve", not args.quiet),
-                                    results)
+        written, result = curve_with_change(config, change_from_args(args, args.steps), args,
+                                            Progress("curve", not args.quiet))
         print("wrote " + ", ".join(written))
-        diverged = results[0].curve.divergence()
+        diverged = result.curve.divergence()
         if diverged is not None:
             print(f"vmc: error: {diverged}", file=sys.stderr)
             return 1
@@ -600,7 +599,7 @@ def cmd_compare(args) -> int:
     print(table(results))
     print("wrote " + ", ".join(os.path.join(out, f) for f in
                                ("compare.csv", "compare.md") + (() if args.no_plot else ("compare.png",))))
-    diverged = [f"{r.name}: {r.curve.divergence()}" for r in results if r.curve.divergence()]
+    diverged = [f"{r.name}: {line}" for r in results if (line := r.curve.divergence()) is not None]
     if diverged:
         print(f"vmc: error: {'; '.join(diverged)}", file=sys.stderr)
         return 1

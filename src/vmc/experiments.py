@@ -105,13 +105,18 @@ class Curve:
             points.append((f"{final} (final)", self.errors[-1]))
         return points
 
+    def _first_not_finite(self) -> dict[int, int]:
+        """network k -> the first step at which one of its errors is NaN or infinite."""
+        bad = ~np.isfinite(self.errors).all(axis=2)  # (E, K)
+        return {k: int(self.step[np.flatnonzero(bad[:, k])[0]]) for k in range(bad.shape[1]) if bad[:, k].any()}
+
     def diverged(self) -> dict[int, int]:
         """seed -> the first step at which it diverged: its learning stopped (the learner's guard), or
         an error measured there is NaN or infinite (its figures from then on mean nothing)."""
         out = {}
-        bad = ~np.isfinite(self.errors).all(axis=2)  # (E, K)
+        not_finite = self._first_not_finite()
         for k, seed in enumerate(self.seeds):
-            steps = [int(self.step[i]) for i in np.flatnonzero(bad[:, k])[:1]]
+            steps = [not_finite[k]] if k in not_finite else []
             if self.diverged_at is not None and self.diverged_at[k] >= 0:
                 steps.append(int(self.diverged_at[k]))
             if steps:
@@ -142,11 +147,10 @@ class Curve:
         if self.diverged_at is not None and max(self.diverged_at) >= 0:
             lines.append("diverged (stopped learning): " + ", ".join(
                 f"seed {s} at step {d}" for s, d in zip(self.seeds, self.diverged_at) if d >= 0))
-        bad = ~np.isfinite(self.errors).all(axis=2)
-        if bad.any():
+        not_finite = self._first_not_finite()
+        if not_finite:
             lines.append("diverged (error not finite): " + ", ".join(
-                f"seed {s} from step {int(self.step[np.flatnonzero(bad[:, k])[0]])}"
-                for k, s in enumerate(self.seeds) if bad[:, k].any()) + "; the table leaves those values out")
+                f"seed {self.seeds[k]} from step {t}" for k, t in not_finite.items()) + "; the table leaves those values out")
         at6000 = self.at(6000, extended=False if self.extend_at == 6000 else None)
         if at6000 is not None:
             limit = 0.01 * length / BOOK_LENGTH  # 0.01 for the book's box, scaled with the work space

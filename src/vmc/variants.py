@@ -385,10 +385,9 @@ def change_from_args(args, steps: int) -> Change | None:
     return Change("shift", at, camera=args.shift_camera, shift=parse_shift(args.shift))
 
 
-def curve_with_change(config: Config, change: Change, args, progress=None, results: list | None = None) -> list[str]:
+def curve_with_change(config: Config, change: Change, args, progress=None) -> tuple[list[str], VariantResult]:
     """`vmc curve` with a camera shift: curve.csv (the `extended` column marks "after the change"),
-    curve.png, the summary and the recovery; returns the files written (and appends the
-    VariantResult to `results`, if given)."""
+    curve.png, the summary and the recovery; returns the files written and the run's result."""
     result = run_variant(config, args.steps, change, args.eval_every, eval_targets=args.eval_targets,
                          progress=progress, name=" + ".join(n for n, on in (("relearn", config.relearn), ("rapid", config.rapid)) if on is not None)
                          or "default rule")
@@ -402,6 +401,4 @@ def curve_with_change(config: Config, change: Change, args, progress=None, resul
         written.append(png)
     print(result.curve.summary().replace("before ext.", "before change").replace("after ext.", "after change"))
     print(table([result]))
-    if results is not None:
-        results.append(result)
-    return written
+    return written, result
