@@ -115,6 +115,9 @@ def test_the_book_run_in_the_process_equals_the_one_in_this_process():
 
 
 def test_a_learner_process_that_dies_is_replaced_by_training_here(session):
+    # At a limited speed, so that the run is still under way after the takeover: unlimited, the
+    # compiled rule can reach its pause at t_max = 10 000 before the last checks.
+    session.set_speed(2000)
     session.run()
     assert wait_until(lambda: session.learner.t > 500, 30)
     os.kill(session.trainer_pid, 9)
@@ -122,6 +125,7 @@ def test_a_learner_process_that_dies_is_replaced_by_training_here(session):
     t = session.learner.t
     assert wait_until(lambda: session.learner.t > t + 500, 30)  # it goes on learning, from where it was
     assert session.running and session.trainer_pid is None
+    assert session.learner.t < 10_000
     session.pause()
     assert np.all(np.isfinite(session.learner.w))
 
