@@ -147,13 +147,18 @@ def test_the_relative_change_of_A_stays_the_size_of_the_winners_for_a_redundant_
     learner = Learner(Config(arm="arm5", lattice_shape=(3, 4, 2), seeds=(0,), relearn=RelearnConfig(w_strength=0, follow=0)))
     learner.step(300)
     sv = np.linalg.svd(learner.A[0], compute_uv=False)
-    assert np.median(sv[:, -1] / sv[:, 0]) < 1e-3  # the premise
+    assert np.median(sv[:, -1] / sv[:, 0]) < 1e-2  # the premise (measured 8e-4 and less)
     r = learner.relearn
     s = int(np.argmin(sv[:, -1]))  # the winner whose 4th singular value is the smallest
+    # How small it gets depends on the last bits of the arithmetic (BLAS's kernels differ from
+    # one processor to another): from 2e-4 of the largest to 1e-6 and less. The winner's is set
+    # to 1e-6 here, so that the test does not depend on the processor.
+    U, S, Vt = np.linalg.svd(learner.A[0, s], full_matrices=False)
+    S[-1] = 1e-6 * S[0]
+    learner.A[0, s] = (U * S) @ Vt
     r.spacing[0] = node_spacing(learner.w[0], learner.metric[0])
     # A rank-one change as step 7 makes it, from an image move Δv mostly along the images' own
     # directions, 5 % off them (a real move's curvature): along the image direction A_s nearly ignores.
-    Vt = np.linalg.svd(learner.A[0, s])[2]
     dv = 0.01 * (Vt[0] + 0.05 * Vt[-1])
     d_A = np.outer(np.full(5, 0.01), dv) / (dv @ dv)
 
@@ -165,8 +170,9 @@ def test_the_relative_change_of_A_stays_the_size_of_the_winners_for_a_redundant_
         probe.relearn._transfer(probe, 0, probe.t, s, np.zeros(5), d_A, probe.w[0, s], probe.w[0, s], probe.theta[0, s])
         return np.abs(probe.A[0] - before).max()
 
-    assert largest_change(relearn_module._RCOND) < 5 * np.abs(d_A).max()  # measured 0.24 times
-    assert largest_change(1e-15) > 20 * np.abs(d_A).max()  # the plain pseudo-inverse: measured 73 times
+    # Measured over seeds 0-5: 0.16-0.24 times with the cut, 35-290 times without.
+    assert largest_change(relearn_module._RCOND) < 5 * np.abs(d_A).max()
+    assert largest_change(1e-15) > 20 * np.abs(d_A).max()  # the plain pseudo-inverse
 
 
 def test_node_spacing_of_a_regular_grid():
