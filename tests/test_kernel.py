@@ -121,6 +121,48 @@ def test_guard_and_divergence_agree():
     _assert_same_state(a, b)
 
 
+@pytest.mark.parametrize("arm, K", [("arm3", 5), ("arm5", 3)])
+def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, arm, K):
+    """VMC_THREADS=3 splits K networks into parts (uneven for 5), each learning in its own thread;
+    states, counters, the last movement and the evaluation are those of one thread exactly."""
+    import threading
+
+    import vmc.kernel as kernel
+
+    seen = set()
+    original = kernel.learn_redundant if arm == "arm5" else kernel.learn
+    monkeypatch.setattr(kernel, original.__name__,
+                        lambda *a: (seen.add((threading.current_thread().name, a[0].shape[0])), original(*a))[1])
+    learners, errors = [], []
+    for threads in ("1", "3"):
+        monkeypatch.setenv("VMC_THREADS", threads)
+        learner = Learner(Config(arm=arm, seeds=tuple(range(K)), lattice_shape=SMALL))
+        learner.step(150)
+        learner.A[1] *= 1e12  # network 1 diverges: its part, and only it, stops learning
+        learner.step(50)
+        learners.append(learner)
+        errors.append(positioning_error(learner, 1000, corrections=2))
+    a, b = learners
+    parts = {2, 1} if K == 5 else {1}  # 5 networks in 3 parts: 2, 1 and 2; 3 in 1, 1 and 1
+    assert len({name for name, _ in seen}) == 3 and {k for _, k in seen} == {K} | parts
+    for name in ("w", "theta", "A", "guard_count", "unseen_count", "diverged_at"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    assert a.diverged_at[1] == 150 and (a.diverged_at < 0).sum() == K - 1
+    for name in ("target", "u", "winner", "theta_gross", "v_gross", "theta_final", "v_final"):
+        np.testing.assert_array_equal(getattr(b.last, name), getattr(a.last, name), err_msg=name)
+    np.testing.assert_array_equal(errors[1][np.isfinite(errors[1])], errors[0][np.isfinite(errors[0])])
+
+
+def test_vmc_threads_must_be_a_number(monkeypatch):
+    import vmc.kernel as kernel
+
+    monkeypatch.setenv("VMC_THREADS", "two")
+    with pytest.raises(ValueError, match="VMC_THREADS must be a whole number of threads, got 'two'"):
+        kernel.threads()
+    monkeypatch.setenv("VMC_THREADS", "0")
+    assert kernel.threads() == 1
+
+
 def test_evaluation_agrees_with_the_numpy_positioning(monkeypatch):
     learner = Learner(Config(seeds=(0, 1)))
     learner.step(500)

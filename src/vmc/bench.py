@@ -5,6 +5,8 @@ of a few repeats (the least disturbed). In-process figures are CPU seconds of th
 (`time.process_time`; with one BLAS thread and no other threads it equals wall time on a quiet
 machine, and it does not count the time a shared machine gives to other processes); the start-up
 of `vmc reach --map` is the wall time of a whole process, beside `python -c "import numpy"`.
+These figures take one thread (VMC_THREADS=1); the figures for networks split among threads
+(vmc.kernel) are wall seconds, beside one network's wall seconds.
 References: `vmc.reference.PlainLearner` (a straightforward NumPy implementation of the same rule),
 the library's own NumPy rule (`Learner.step(kernel=False)`), the 3-joint arm, one network.
 """
@@ -16,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from typing import Callable
 
 import numpy as np
@@ -23,10 +26,27 @@ import numpy as np
 from .config import Config
 from .evaluation import positioning_error
 from .experiments import run_curve
+from .kernel import threads
 from .learner import Learner
 from .reference import PlainLearner
 
 _clock = time.process_time
+_wall = time.perf_counter
+
+
+@contextmanager
+def _threads(n: int | None):
+    """VMC_THREADS=n within (None: as the environment has it)."""
+    saved = os.environ.get("VMC_THREADS")
+    if n is not None:
+        os.environ["VMC_THREADS"] = str(n)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("VMC_THREADS", None)
+        else:
+            os.environ["VMC_THREADS"] = saved
 
 
 def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = _clock) -> float:
@@ -66,7 +86,7 @@ def _rewinder(learner: Learner) -> Callable[[], None]:
     return rewind
 
 
-def _interleaved(cases: dict[str, tuple], repeats: int) -> dict[str, float]:
+def _interleaved(cases: dict[str, tuple], repeats: int, clock: Callable[[], float] = _clock) -> dict[str, float]:
     """Seconds per learning step of each case name -> (learner, n, kernel, per_call): n steps,
     `per_call` steps per call (None: all in one). Every repeat starts from the same state (after
     20 warm-up steps), for a compiled step gets cheaper as the neighbourhoods shrink; the cases
@@ -81,10 +101,10 @@ def _interleaved(cases: dict[str, tuple], repeats: int) -> dict[str, float]:
         for name, (learner, n, kernel, per_call) in cases.items():
             rewinds[name]()
             per_call = per_call or n
-            started = _clock()
+            started = clock()
             for _ in range(n // per_call):
                 learner.step(per_call, kernel=kernel)
-            best[name] = min(best[name], (_clock() - started) / n)
+            best[name] = min(best[name], (clock() - started) / n)
     return best
 
 
@@ -102,6 +122,35 @@ def _process(args: list[str], repeats: int) -> float:
 
 def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]:
     """All benchmark figures, in seconds (per step, per evaluation, per curve, per process)."""
+    parallel = threads()
+    with _threads(1):
+        r = _measure(quick, compile_time)
+    r["threads"] = parallel
+    if parallel > 1:
+        r.update(_in_threads(quick, parallel))
+    return r
+
+
+def _in_threads(quick: bool, parallel: int) -> dict[str, float]:
+    """8 networks split among `parallel` threads, beside one network: wall seconds."""
+    n, repeats, curve_steps = (100, 1, 200) if quick else (2000, 5, 10_000)
+    r = _interleaved({"step_1_wall": (Learner(Config()), n, None, None),
+                      "step_8_threads": (Learner(Config(seeds=tuple(range(8)))), n, None, None)}, repeats, _wall)
+
+    def curve(K):
+        config = Config(seeds=tuple(range(K)))
+        started = _wall()
+        run_curve(config, steps=curve_steps, extend_at=None, eval_every=100, eval_targets=1000, learner=Learner(config))
+        return _wall() - started
+
+    with _threads(parallel):
+        first = curve(1)
+        r["curve_8_threads"] = curve(8)
+        r["curve_1_wall"] = min(first, curve(1))
+    return r
+
+
+def _measure(quick: bool, compile_time: bool) -> dict[str, float]:
     n = 100 if quick else 2000
     slow = 50 if quick else 300  # steps of the NumPy rules (10-50 times slower per step)
     repeats = 1 if quick else 3
@@ -203,7 +252,7 @@ def report(r: dict[str, float]) -> str:
         return f"| {what} | {value * unit:,.1f} | {ref * unit:,.1f} {ref_name} | {ratio:.2f}× | {goal} |"
 
     lines = [
-        f"CPU time of this process (one BLAS thread), best of repeats; {r['steps']:.0f} learning steps per "
+        f"CPU time of this process (one thread, one BLAS thread) unless said, best of repeats; {r['steps']:.0f} learning steps per "
         f"compiled figure, {r['slow_steps']:.0f} per NumPy one; 3-joint arm and 7x12x4 lattice unless said",
         "",
         "| figure | library | reference (same process) | library / reference | goal |",
@@ -225,6 +274,15 @@ def report(r: dict[str, float]) -> str:
             r["curve_1"], 1, r["curve_1_numpy"], "NumPy rule"),
         row("  8 networks (s)", r["curve_8"], 1, r["curve_1"], "1 network", "≤ 2×"),
         row("  8 networks (s)", r["curve_8"], 1, r["curve_1_numpy"], "1 network, NumPy rule"),
+    ]
+    if "curve_8_threads" in r:
+        lines += [
+            row(f"  8 networks, {r['threads']:.0f} threads, wall (s)", r["curve_8_threads"], 1, r["curve_1_wall"],
+                "1 network, wall", "≤ 2×"),
+            row(f"learning step, 8 networks, {r['threads']:.0f} threads, wall (µs)", r["step_8_threads"], us,
+                r["step_1_wall"], "1 network, wall"),
+        ]
+    lines += [
         row("`vmc reach --map` as a whole process, wall (s)", r["reach_process"], 1, r["numpy_process"],
             "`python -c 'import numpy'`", "≤ 0.5 s"),
         row("  reading the map's URDF with yourdfpy (s)", r["reach_yourdfpy_process"], 1, r["numpy_process"],

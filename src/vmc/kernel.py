@@ -18,6 +18,11 @@ ground truth (forward kinematics from the arm's chain arrays, the cameras' proje
 so that a step never leaves compiled code. `world_arrays` hands them the arrays of the world's
 current arm and cameras.
 
+Networks are independent, so `learn_steps` and `errors` split many networks among threads (the
+compiled code releases the GIL): each thread takes some networks whole and writes only their rows,
+so the results are bit for bit those of one thread. VMC_THREADS=n sets the number of threads
+(1: none), by default the cores this process may use.
+
 Importing this module imports numba (about a second); vmc.learner imports it on the first step
 only. Compiled code is cached on disk (cache=True): the first run on a machine compiles it once.
 """
@@ -25,6 +30,9 @@ only. Compiled code is cached on disk (cache=True): the first run on a machine c
 from __future__ import annotations
 
 import functools
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -704,6 +712,48 @@ def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sl
 
 # --- the glue: what vmc.learner calls ---------------------------------------------------------------
 
+# Less work than this (network-steps, or network-targets for the evaluation) stays in one thread:
+# handing a part to another thread costs some tens of microseconds.
+_PARALLEL_STEPS = 64
+_PARALLEL_TARGETS = 2000
+_pool: ThreadPoolExecutor | None = None
+_pool_size = 0
+_pool_lock = threading.Lock()
+
+
+def threads() -> int:
+    """Threads for independent networks: VMC_THREADS, else the cores this process may use."""
+    value = os.environ.get("VMC_THREADS", "")
+    if value.strip():
+        try:
+            return max(1, int(value))
+        except ValueError:
+            raise ValueError(f"VMC_THREADS must be a whole number of threads, got {value!r}") from None
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _per_network(K: int, big: bool, run) -> None:
+    """run(networks: slice) for all K networks: in one call, or (big enough work, several threads)
+    in contiguous parts, the first in this thread and the others in the pool's threads."""
+    parts = min(K, threads()) if big else 1
+    if parts <= 1:
+        run(slice(None))
+        return
+    global _pool, _pool_size
+    with _pool_lock:
+        if _pool_size < parts - 1:  # (the old pool's threads end when idle)
+            if _pool is not None:
+                _pool.shutdown(wait=False)
+            _pool, _pool_size = ThreadPoolExecutor(parts - 1, thread_name_prefix="vmc-networks"), parts - 1
+        pool = _pool
+    bounds = [round(K * i / parts) for i in range(parts + 1)]
+    futures = [pool.submit(run, slice(a, b)) for a, b in zip(bounds[1:-1], bounds[2:])]
+    try:
+        run(slice(bounds[0], bounds[1]))
+    finally:
+        for f in futures:
+            f.result()
+
 
 @functools.lru_cache(maxsize=8)
 def _lattice_index(shape: tuple) -> np.ndarray:
@@ -739,20 +789,30 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
     schedules = cached[1]
     limit = -1.0 if cfg.max_theta_step is None else float(cfg.max_theta_step)
     last, last_s = np.empty((K, 12 + 2 * L)), np.empty(K, dtype=np.int64)
-    args = (learner.w, learner.theta, learner.A, learner.metric, targets, schedules,
-            *_lattice_index(tuple(cfg.lattice_shape)), int(learner.t), cfg.min_delta_v ** 2, limit,
-            learner.guard_count, learner.unseen_count, learner.diverged_at, *world_arrays(world), last, last_s)
+    d2i, d2_size = _lattice_index(tuple(cfg.lattice_shape))
+    world_args = world_arrays(world)
     res = learner.redundancy
-    if res is None:
-        learn(*args)
-    else:
+    if res is not None:
         if res.explore:
             normals = np.stack([rng.standard_normal((n, L)) for rng in res.rngs], axis=1)
         else:
             normals = np.zeros((n, K, L))
         last_P = np.empty((K, L, L))
-        learn_redundant(*args, res.B, np.ascontiguousarray(res.row_weights, dtype=float), res.theta0,
-                                int(res.task_dim), res.null_gain, res.midrange_gain, res.explore, normals, last_P)
+        row_weights = np.ascontiguousarray(res.row_weights, dtype=float)
+
+    def run(k: slice) -> None:
+        args = (learner.w[k], learner.theta[k], learner.A[k], learner.metric[k],
+                np.ascontiguousarray(targets[:, k]), schedules, d2i, d2_size, int(learner.t),
+                cfg.min_delta_v ** 2, limit, learner.guard_count[k], learner.unseen_count[k],
+                learner.diverged_at[k], *world_args, last[k], last_s[k])
+        if res is None:
+            learn(*args)
+        else:
+            learn_redundant(*args, res.B[k], row_weights[k], res.theta0, int(res.task_dim), res.null_gain,
+                            res.midrange_gain, res.explore, np.ascontiguousarray(normals[:, k]), last_P[k])
+
+    _per_network(K, n * K >= _PARALLEL_STEPS, run)
+    if res is not None:
         res.last_projector, res._B_star = last_P, None
     return (targets[-1].copy(), last[:, :4], last_s, last[:, 12:12 + L], last[:, 4:8],
                     last[:, 12 + L:], last[:, 8:12])
@@ -776,7 +836,13 @@ def position(learner, u: np.ndarray, corrections: int, network: slice | None = N
 def errors(learner, targets: np.ndarray, corrections: int) -> np.ndarray:
     """`vmc.evaluation.positioning_error` for the learner's own world, compiled: (K, C + 1)."""
     targets = np.ascontiguousarray(targets, dtype=float)
-    out = np.empty((targets.shape[0], corrections + 1))
-    position_errors(learner.w, learner.theta, learner.A, learner.metric, targets, int(corrections),
-                    *world_arrays(learner.world), out)
+    K, M = targets.shape[:2]
+    out = np.empty((K, corrections + 1))
+    world_args = world_arrays(learner.world)
+
+    def run(k: slice) -> None:
+        position_errors(learner.w[k], learner.theta[k], learner.A[k], learner.metric[k], targets[k],
+                        int(corrections), *world_args, out[k])
+
+    _per_network(K, K * M >= _PARALLEL_TARGETS, run)
     return out
