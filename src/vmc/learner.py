@@ -89,6 +89,7 @@ class Positioning:
 
 
 _SCORE_BLOCK = 1 << 24  # scores (8 bytes each) per block in `winners`: 128 MB
+_POSE_BLOCK = 256  # random poses per block in `_sample_poses`
 
 
 def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
@@ -240,22 +241,31 @@ class Learner:
         t2 = (targets * targets).sum(-1)
         if kind == "workspace":
             # Nearest-neighbour distances among the target images set the acceptance radius.
-            d2 = t2[:, None] - 2 * targets @ targets.T + t2[None, :]
-            np.fill_diagonal(d2, np.inf)
-            radius2 = np.quantile(d2.min(axis=1), 0.9)
+            nearest = np.empty(len(targets))
+            for start in range(0, len(targets), _POSE_BLOCK):  # a block of rows at a time: in cache
+                rows = slice(start, start + _POSE_BLOCK)
+                d2 = t2[rows, None] - 2 * targets[rows] @ targets.T + t2[None, :]
+                d2[np.arange(len(d2)), np.arange(start, start + len(d2))] = np.inf
+                nearest[rows] = d2.min(axis=1)
+            radius2 = np.quantile(nearest, 0.9)
         found, count = [], 0
         for _ in range(tries):
-            th = low + rng.random((batch, self.L)) * (high - low)
-            v = self.world.move(th)
-            ok = np.all(np.isfinite(v), axis=-1)
-            if kind == "workspace":
-                vv = np.where(ok[:, None], v, 0.0)
-                near = ((vv * vv).sum(-1)[:, None] - 2 * vv @ targets.T + t2[None, :]).min(axis=1)
-                ok &= near <= radius2
-            found.append(th[ok])
-            count += int(ok.sum())
-            if count >= self.N:
-                return np.concatenate(found)[: self.N]
+            poses = low + rng.random((batch, self.L)) * (high - low)
+            # Tested a block at a time, up to the block that completes the N: the distances to
+            # all target images cost most of a learner's construction (a row's test does not
+            # depend on the others, and the generator has drawn the whole batch all the same).
+            for start in range(0, batch, _POSE_BLOCK):
+                th = poses[start:start + _POSE_BLOCK]
+                v = self.world.move(th)
+                ok = np.all(np.isfinite(v), axis=-1)
+                if kind == "workspace":
+                    vv = np.where(ok[:, None], v, 0.0)
+                    near = ((vv * vv).sum(-1)[:, None] - 2 * vv @ targets.T + t2[None, :]).min(axis=1)
+                    ok &= near <= radius2
+                found.append(th[ok])
+                count += int(ok.sum())
+                if count >= self.N:
+                    return np.concatenate(found)[: self.N]
         raise ConfigError(
             f"init: in {tries * batch} random poses the cameras saw the end effector inside the work "
             f"space only {count} times (need {self.N}); can the arm reach the work space?"
