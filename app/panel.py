@@ -312,7 +312,9 @@ class Panel:
                 self.schedule_inputs[key] = handle
         self.t_max = self._control(gui.add_number(
             "Run length t_max", initial_value=sch.eps.t_max, min=min(1, sch.eps.t_max), step=100,
-            hint="The step at which the schedules reach their final values and Run pauses."))
+            hint="The step at which the schedules reach their final values and Run pauses. Far beyond the "
+                 "book's 10 000, ε′ and σ′ stay near their initial values for thousands of steps, and a "
+                 "network may diverge (its A_r run away; learning then stops and says so)."))
         self._on_update(self.t_max, lambda e: self._set_schedule("t_max", e.target.value))
         self.schedule_values = gui.add_markdown("")
 
