@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -39,6 +40,7 @@ from .guard import LatestWins, bounded
 from .picture import picture_size, render
 from .session import SCHEDULE_FIELDS, Reach, Session
 
+SYNCED = ("schedules", "robot", "seed", "speed", "options")  # the groups of inputs that show session state
 SPEED_MAX = 4.0  # the speed slider is log10(steps/s); its top end means "as fast as it goes"
 SCHEDULE_LABELS = {"eps": "ε", "eps_out": "ε′", "sigma": "σ", "sigma_out": "σ′"}
 SCHEDULE_WORDS = {"eps": "Input step size ε", "eps_out": "Output step size ε′",
@@ -97,6 +99,8 @@ class Panel:
         snap = session.snapshot()
         self._synced_schedules = snap.schedules
         self._synced = (snap.robots, snap.robot, snap.seed, snap.options, snap.speed)
+        self._stale: set[str] = set()  # groups of inputs to show the session's values again (SYNCED)
+        self._stale_lock = threading.Lock()  # refusals come from viser's thread pool
         self._syncing = False
         self._quiet = False
         self._picture_time = 0.0
@@ -205,8 +209,10 @@ class Panel:
         self._on_click(self.run_button, lambda _: self.run())
         self._on_click(self.pause_button, lambda _: self._do(s.pause))
         self._on_update(self.speed, lambda e: self._set_speed(e.target.value))
-        self._on_update(self.robot, lambda e: None if self._syncing else self._renew(s.reset, robot=e.target.value))
-        self._on_update(self.seed, lambda e: None if self._syncing else self._renew(s.reset, seed=e.target.value))
+        self._on_update(self.robot, lambda e: None if self._syncing else self._renew(s.reset, robot=e.target.value,
+                                                                                     _inputs="robot"))
+        self._on_update(self.seed, lambda e: None if self._syncing else self._renew(s.reset, seed=e.target.value,
+                                                                                    _inputs="seed"))
         self._on_click(self.reset_button,
                        lambda _: self._renew(s.reset, robot=self.robot.value, seed=self.seed.value))
         self._on_click(self.book_button, lambda _: self._renew(s.reproduce_book))
@@ -357,43 +363,46 @@ class Panel:
 
     # --- callbacks ----------------------------------------------------------------------------
 
-    def _do(self, command, *args, **kwargs):
-        """Run a session command; a refused input becomes a one-line message in the status line."""
+    def _do(self, command, *args, _inputs: str | None = None, **kwargs):
+        """Run a session command; a refused input becomes a one-line message in the status line,
+        and the inputs of group `_inputs` (all when None) show the session's values again."""
         try:
             result = command(*args, **kwargs)
         except (ConfigError, ValueError) as exc:
             self.error = _first_line(exc)
-            self._refused()
+            self._refused(_inputs)
             return None
         self.error = ""
         return result
 
-    def _refused(self) -> None:
-        """After a refused value: show the session's values in the inputs again (next update)."""
-        self._synced_schedules = None
-        self._synced = None
+    def _refused(self, inputs: str | None = None) -> None:
+        """After a refused value: the inputs of that group (one of SYNCED, or all) show the
+        session's values again (next update); the others keep what they show, which may be a
+        value just sent whose callback has not run yet."""
+        with self._stale_lock:
+            self._stale.update(SYNCED if inputs is None else (inputs,))
 
     def _set_schedule(self, key: str, value: float) -> None:
         if self._syncing:
             return
         if key == "t_max":
-            self._do(self.session.set_schedules, t_max=value)
+            self._do(self.session.set_schedules, t_max=value, _inputs="schedules")
         else:
-            self._do(self.session.set_schedules, **{key: value})
+            self._do(self.session.set_schedules, **{key: value}, _inputs="schedules")
 
     def _set_speed(self, value) -> None:
         if self._syncing:
             return
         if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= SPEED_MAX):
             self.error = f"speed must lie in 0..{SPEED_MAX:g} on the slider (log10 steps/s), got {value}"
-            self._refused()
+            self._refused("speed")
             return
-        self._do(self.session.set_speed, speed_from_slider(value))
+        self._do(self.session.set_speed, speed_from_slider(value), _inputs="speed")
 
     def _set_option(self, **change) -> None:
         if self._syncing:
             return
-        self._do(self.session.set_options, **change)
+        self._do(self.session.set_options, **change, _inputs="options")
 
     def nudge(self):
         """Move camera 2 by the panel's (dx, dy, dz) and turn it by (yaw°, pitch°)."""
@@ -558,30 +567,40 @@ class Panel:
 
     def _sync_inputs(self, snap) -> None:
         """Show values set elsewhere (a book run, a loaded map, another tab, a refused input)
-        without re-sending them to the session."""
+        without re-sending them to the session. Only the inputs whose value changed are written:
+        a value just sent by this page, whose callback has not run yet, is not overwritten by an
+        old one because something else changed (a seed's new network, say)."""
         synced = (snap.robots, snap.robot, snap.seed, snap.options, snap.speed)
-        if snap.schedules == self._synced_schedules and synced == self._synced:
+        if snap.schedules == self._synced_schedules and synced == self._synced and not self._stale:
             return
+        robots, robot, seed, options, speed = self._synced
+        with self._stale_lock:
+            stale, self._stale = self._stale, set()
         self._syncing = True
         try:
-            for key, handle in self.schedule_inputs.items():
-                field, end = key.rsplit("_", 1)
-                value = getattr(getattr(snap.schedules, field), end)
-                handle.max = slider_top(SCHEDULE_RANGES[field][1], value)  # a loaded map's σ = 8 fits too
-                handle.value = value
-            self.t_max.value = snap.schedules.eps.t_max
+            if snap.schedules != self._synced_schedules or "schedules" in stale:
+                for key, handle in self.schedule_inputs.items():
+                    field, end = key.rsplit("_", 1)
+                    value = getattr(getattr(snap.schedules, field), end)
+                    handle.max = slider_top(SCHEDULE_RANGES[field][1], value)  # a loaded map's σ = 8 fits too
+                    handle.value = value
+                self.t_max.value = snap.schedules.eps.t_max
             if tuple(self.robot.options) != snap.robots:
                 self.robot.options = snap.robots
-            self.robot.value = snap.robot
-            self.seed.value = snap.seed
-            self.speed.value = SPEED_MAX if snap.speed is None else min(SPEED_MAX, max(0.0, math.log10(snap.speed)))
-            opt = snap.options
-            self.sensor.value = SENSOR_CHOICES[opt.sensor]
-            self.pixels.value = opt.pixels
-            self.noise.value = opt.noise_px
-            self.relearn.value = opt.relearn
-            self.rapid.value = opt.rapid
-            self.input_map.value = MAP_CHOICES[opt.input_map]
+            if (snap.robots, snap.robot) != (robots, robot) or "robot" in stale:
+                self.robot.value = snap.robot
+            if snap.seed != seed or "seed" in stale:
+                self.seed.value = snap.seed
+            if snap.speed != speed or "speed" in stale:
+                self.speed.value = SPEED_MAX if snap.speed is None else min(SPEED_MAX, max(0.0, math.log10(snap.speed)))
+            if snap.options != options or "options" in stale:
+                opt = snap.options
+                self.sensor.value = SENSOR_CHOICES[opt.sensor]
+                self.pixels.value = opt.pixels
+                self.noise.value = opt.noise_px
+                self.relearn.value = opt.relearn
+                self.rapid.value = opt.rapid
+                self.input_map.value = MAP_CHOICES[opt.input_map]
         finally:
             self._syncing = False
         self._synced_schedules = snap.schedules

@@ -251,3 +251,31 @@ def test_repeated_commands_never_pile_up():
     release.set()
     first.join(5)
     assert seen == [0, 1000] and gate.dropped == 999  # the latest ran, the 999 between were dropped
+
+
+def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
+    """Inputs show the session's values again only where they changed, or were refused: a value a
+    client has just sent, whose callback has not run yet, is not overwritten meanwhile (a refused
+    σ in the same moment, or a new seed from another tab, once put the speed slider back)."""
+    panel = app.panel
+    sigma, speed = panel.schedule_inputs["sigma_initial"], panel.speed
+    with app._push_lock:  # the app's loop waits; this test does what its next push would
+        panel._sync_inputs(app.session.snapshot())
+        shown_sigma, shown_speed = sigma.value, speed.value
+        panel._syncing = True  # the value arrives; its callback is still to run
+        speed.value = shown_speed - 1.0
+        sigma.value = 0.5  # and the page shows the refused σ until the next push
+        panel._syncing = False
+        panel._set_schedule("sigma_initial", -1.0)  # refused
+        assert "σ" in panel.error or "sigma" in panel.error
+        panel._sync_inputs(app.session.snapshot())
+        assert sigma.value == shown_sigma  # the refused group shows the session's value again
+        assert speed.value == shown_speed - 1.0  # the other input keeps the value just sent
+        robots, robot, seed, options, last_speed = panel._synced
+        panel._synced = (robots, robot, seed + 1, options, last_speed)  # the seed changed elsewhere
+        panel._sync_inputs(app.session.snapshot())
+        assert panel.seed.value == seed and speed.value == shown_speed - 1.0
+        panel._refused()  # a refusal of no particular group: every input shows the session again
+        panel._sync_inputs(app.session.snapshot())
+        assert speed.value == shown_speed and sigma.value == shown_sigma
+    panel.error = ""
