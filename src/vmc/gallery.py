@@ -143,5 +143,5 @@ def measure(names=None, steps: int = 6000, seeds=(0, 1), out=print) -> list[dict
         row = {"robot": entry.name, "joints": ArmModel.from_urdf(entry.path, entry.ee_link).n_joints,
                "ee_link": entry.ee_link, "error_percent": error, "seconds": time.perf_counter() - started}
         rows.append(row)
-        out(f"| {row['robot']} | {row['joints']} | `{row['ee_link']}` | {error:.2f} % | {row['seconds']:.0f} |")
+        out(f"| {row['robot']} | {row['joints']} | `{row['ee_link']}` | {error:.2f} % | {row['seconds']:.1f} |")
     return rows
