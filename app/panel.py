@@ -38,7 +38,8 @@ from vmc.persistence import MapFileError, list_maps, safe_map_path
 from . import error_plot
 from .guard import LatestWins, bounded
 from .picture import picture_size, render
-from .session import SCHEDULE_FIELDS, Reach, Session
+from .session import SCHEDULE_FIELDS, Session
+from .state import Reach
 
 SYNCED = ("schedules", "robot", "seed", "speed", "options")  # the groups of inputs that show session state
 SPEED_MAX = 4.0  # the speed slider is log10(steps/s); its top end means "as fast as it goes"

@@ -15,7 +15,8 @@ import pytest
 from app import App
 from app.__main__ import custom_robot, main, parse_args
 from app.server import startup_warning
-from app.session import SENSOR_KINDS, Options, Session
+from app.session import Session
+from app.state import SENSOR_KINDS, Options
 from vmc.persistence import save_learner
 from helpers import click
 
