@@ -100,8 +100,11 @@ def test_help_imports_neither_viser_nor_matplotlib(argv):
     assert not imported & {"viser", "matplotlib", "yourdfpy", "trimesh"}
 
 
-def test_bench_quick(capsys):
+def test_bench_quick(capsys, monkeypatch):
+    monkeypatch.setenv("VMC_THREADS", "2")  # the rows in threads, whatever this machine has
     code, out, err = run(["bench", "--quick"], capsys)
     assert code == 0
-    for text in ("steps/s", "µs per step", "plain NumPy reference", "evaluation", "full curve"):
+    for text in ("steps/s", "µs per step", "plain NumPy reference", "evaluation", "full curve",
+                 "8 networks, 2 threads, wall (s)", "learning step, 8 networks, 2 threads, wall (µs)"):
         assert text in out
+    assert "one thread, one BLAS thread" in out
