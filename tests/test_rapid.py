@@ -214,3 +214,20 @@ def test_a_diverged_network_keeps_its_poses():
     frozen = learner.theta[1].copy()
     learner.step(2)
     assert np.array_equal(learner.theta[1], frozen) and np.isfinite(learner.theta[0]).all()
+
+
+def test_nanmedian_rows_is_numpys_nanmedian():
+    import warnings
+
+    from vmc.rapid import nanmedian_rows
+
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        x = rng.normal(size=(int(rng.integers(1, 9)), 50)) * 10.0 ** rng.integers(-5, 5)
+        x[rng.random(x.shape) < rng.random()] = np.nan  # from none to all of a row missing
+        if rng.random() < 0.2:
+            x[rng.random(x.shape) < 0.05] = rng.choice([np.inf, -np.inf])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            expected = np.nanmedian(x, axis=1)
+        assert np.array_equal(nanmedian_rows(x), expected, equal_nan=True)

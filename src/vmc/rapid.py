@@ -66,7 +66,6 @@ benchmarks/rapid_ideas.py.
 from __future__ import annotations
 
 import dataclasses
-import warnings
 
 import numpy as np
 
@@ -180,6 +179,16 @@ class RapidConfig:
 _MISSES = 50  # gross misses remembered for the kernel's miss radius
 
 
+def nanmedian_rows(x: np.ndarray) -> np.ndarray:
+    """np.nanmedian(x, axis=1) of a (K, M) array, the same numbers 9 times faster for these small
+    arrays (NumPy goes through masked arrays); NaN for a row without a number."""
+    s = np.sort(x, axis=1)  # NaN last
+    n = (~np.isnan(x)).sum(1)
+    rows = np.arange(len(x))
+    low, high = s[rows, np.maximum((n - 1) // 2, 0)], s[rows, n // 2]
+    return np.where(n > 0, np.where(n % 2 == 1, low, (low + high) / 2), np.nan)
+
+
 class PoseMemory:
     """Per network and node, the decaying kernel sums of remembered moves: weight S (K, N),
     weighted poses Θ (K, N, L) and weighted images V (K, N, 4); spacing (K,) the node spacing
@@ -265,9 +274,7 @@ class PoseMemory:
 
     def _typical_miss(self) -> np.ndarray:
         """(K,) the median gross miss of the last steps (NaN where none was seen)."""
-        with warnings.catch_warnings():  # a network whose last moves were all unseen: NaN
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmedian(self.misses, axis=1)
+        return nanmedian_rows(self.misses)  # a network whose last moves were all unseen: NaN
 
     def _remember(self, learner, move, fired) -> None:
         c = self.config
@@ -349,9 +356,7 @@ class PoseMemory:
         if t % every or t < F // 2:
             return
         self.model = fit(self.gram)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            model_error = np.nanmedian(self.model_errors, axis=1)
+        model_error = nanmedian_rows(self.model_errors)
         checked = np.isfinite(self.model_errors).sum(1) >= 10  # predictions it made before these moves
         trusted = active & checked & (model_error < c.model_trust * self._typical_miss())
         self.trusted = trusted
