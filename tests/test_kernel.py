@@ -154,13 +154,13 @@ def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, a
 
 
 def test_vmc_threads_must_be_a_number(monkeypatch):
-    import vmc.kernel as kernel
+    from vmc.threads import threads
 
     monkeypatch.setenv("VMC_THREADS", "two")
     with pytest.raises(ValueError, match="VMC_THREADS must be a whole number of threads, got 'two'"):
-        kernel.threads()
+        threads()
     monkeypatch.setenv("VMC_THREADS", "0")
-    assert kernel.threads() == 1
+    assert threads() == 1
 
 
 def test_evaluation_agrees_with_the_numpy_positioning(monkeypatch):

@@ -231,3 +231,15 @@ def test_nanmedian_rows_is_numpys_nanmedian():
             warnings.simplefilter("ignore", RuntimeWarning)
             expected = np.nanmedian(x, axis=1)
         assert np.array_equal(nanmedian_rows(x), expected, equal_nan=True)
+
+
+def test_the_model_fit_in_threads_is_the_fit_in_one(monkeypatch):
+    from vmc.self_model import fit
+
+    rng = np.random.default_rng(1)
+    g = rng.normal(size=(5, 2, 27, 27))
+    gram = g @ g.transpose(0, 1, 3, 2)  # symmetric, as the Gram matrices are
+    monkeypatch.setenv("VMC_THREADS", "1")
+    one = fit(gram)
+    monkeypatch.setenv("VMC_THREADS", "3")
+    assert np.array_equal(fit(gram), one) and one.shape == (5, 2, 3, 9)

@@ -26,7 +26,7 @@ import numpy as np
 from .config import Config
 from .evaluation import positioning_error
 from .experiments import run_curve
-from .kernel import threads
+from .threads import threads
 from .learner import Learner
 from .reference import PlainLearner
 

@@ -20,8 +20,8 @@ current arm and cameras.
 
 Networks are independent, so `learn_steps` and `errors` split many networks among threads (the
 compiled code releases the GIL): each thread takes some networks whole and writes only their rows,
-so the results are bit for bit those of one thread. VMC_THREADS=n sets the number of threads
-(1: none), by default the cores this process may use.
+so the results are bit for bit those of one thread (vmc.threads.per_network; VMC_THREADS=n sets
+the number of threads, 1 for none, by default the cores this process may use).
 
 Importing this module imports numba (about a second); vmc.learner imports it on the first step
 only. Compiled code is cached on disk (cache=True): the first run on a machine compiles it once.
@@ -30,14 +30,11 @@ only. Compiled code is cached on disk (cache=True): the first run on a machine c
 from __future__ import annotations
 
 import functools
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
-
 import numba
 import numpy as np
 
 from .lattice import squared_lattice_distances
+from .threads import per_network as _per_network
 
 _A_LIMIT = 1e9
 _THETA_LIMIT = 1e6
@@ -716,45 +713,6 @@ def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sl
 # handing a part to another thread costs some tens of microseconds.
 _PARALLEL_STEPS = 64
 _PARALLEL_TARGETS = 2000
-_pool: ThreadPoolExecutor | None = None
-_pool_size = 0
-_pool_lock = threading.Lock()
-
-
-def threads() -> int:
-    """Threads for independent networks: VMC_THREADS, else the cores this process may use."""
-    value = os.environ.get("VMC_THREADS", "")
-    if value.strip():
-        try:
-            return max(1, int(value))
-        except ValueError:
-            raise ValueError(f"VMC_THREADS must be a whole number of threads, got {value!r}") from None
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-def _per_network(K: int, big: bool, run) -> None:
-    """run(networks: slice) for all K networks: in one call, or (big enough work, several threads)
-    in contiguous parts, the first in this thread and the others in the pool's threads."""
-    parts = min(K, threads()) if big else 1
-    if parts <= 1:
-        run(slice(None))
-        return
-    global _pool, _pool_size
-    with _pool_lock:
-        if _pool_size < parts - 1:  # (the old pool's threads end when idle)
-            if _pool is not None:
-                _pool.shutdown(wait=False)
-            _pool, _pool_size = ThreadPoolExecutor(parts - 1, thread_name_prefix="vmc-networks"), parts - 1
-        pool = _pool
-    bounds = [round(K * i / parts) for i in range(parts + 1)]
-    futures = [pool.submit(run, slice(a, b)) for a, b in zip(bounds[1:-1], bounds[2:])]
-    try:
-        run(slice(bounds[0], bounds[1]))
-    finally:
-        for f in futures:
-            f.result()
-
-
 @functools.lru_cache(maxsize=8)
 def _lattice_index(shape: tuple) -> np.ndarray:
     """Squared lattice distances (N, N) as integers (indices into the per-step neighbourhood table),

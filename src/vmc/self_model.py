@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .threads import per_network
+
 
 def n_features(prismatic: np.ndarray) -> int:
     """F for joints that slide where `prismatic` (L,) is True and turn elsewhere."""
@@ -91,8 +93,13 @@ def fit(gram: np.ndarray) -> np.ndarray:
     """The model's coefficients z (K, 2, 3, F) from G (K, 2, 3F, 3F): per camera, the rows a, b, d."""
     K, C, n, _ = gram.shape
     scale = np.maximum(np.abs(gram).max(axis=(-1, -2), keepdims=True), 1e-300)
-    _, vectors = np.linalg.eigh(gram / scale)
-    return vectors[..., :, 0].reshape(K, C, 3, n // 3)
+    z = np.empty((K, C, n))
+
+    def run(k: slice) -> None:  # LAPACK releases the GIL: networks in threads (vmc.threads)
+        z[k] = np.linalg.eigh(gram[k] / scale[k])[1][..., :, 0]
+
+    per_network(K, K >= 2, run)
+    return z.reshape(K, C, 3, n // 3)
 
 
 def predict(z: np.ndarray, phi: np.ndarray, dphi: np.ndarray | None = None):
