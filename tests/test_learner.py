@@ -227,15 +227,18 @@ def test_winners_in_blocks_of_targets_are_the_winners_of_all_at_once(monkeypatch
 @pytest.mark.parametrize("arm, kind", [("arm3", "workspace"), ("arm5", "workspace"), ("arm3", "book")])
 def test_initial_poses_tested_in_blocks_are_those_tested_all_at_once(monkeypatch, arm, kind):
     """The initial poses are drawn a batch at a time and tested against the target images a block
-    at a time (cheaper); the learner that comes out is the one a whole batch at once gives."""
+    at a time (cheaper), the networks in threads; the learner that comes out is the one a whole
+    batch at once in one thread gives."""
     import dataclasses
 
     import vmc.learner as learner_module
 
     config = Config(arm=arm, seeds=(0, 1, 2))
     config = dataclasses.replace(config, init=dataclasses.replace(config.init, kind=kind))
+    monkeypatch.setenv("VMC_THREADS", "3")
     blocks = Learner(config)
     monkeypatch.setattr(learner_module, "_POSE_BLOCK", 1 << 20)  # one block: the whole batch, all targets
+    monkeypatch.setenv("VMC_THREADS", "1")
     whole = Learner(config)
     for name in ("w", "theta", "A", "metric"):
         np.testing.assert_array_equal(getattr(blocks, name), getattr(whole, name), err_msg=name)

@@ -22,7 +22,7 @@ from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distanc
 from .neural_gas import NeuralGas
 from .rapid import PoseMemory
 from .relearn import ReLearner
-from .threads import one_blas_thread
+from .threads import one_blas_thread, per_network
 from .redundant import NullSpaceResolver, midrange
 from .world import World
 
@@ -206,17 +206,24 @@ class Learner:
             # faces the work space's half. With a one-way elbow this puts every node on one branch
             # (turned round by π, a bent-back arm reaches the same points on the other branch).
             low[0], high[0] = max(low[0], -np.pi / 2), min(high[0], np.pi / 2)
-        w, theta, A, metric = [], [], [], []
-        for rng in rngs:
-            # What the cameras see of the work space: the images of presented targets.
-            seen_targets = self.world.look(self.config.workspace.sample(rng, 2000))
-            metric.append(self._metric(seen_targets))
-            box_lo, box_hi = self.image_box(seen_targets)
-            w.append(box_lo + rng.random((self.N, 4)) * (box_hi - box_lo))
-            theta.append(self._sample_poses(rng, low, high, seen_targets, init.kind))
-            A.append(rng.uniform(-init.a_scale, init.a_scale, (self.N, self.L, 4)))
-        self.metric = np.array(metric)
-        return np.array(w), np.array(theta), np.array(A)
+        K = len(rngs)
+        w, theta, A, metric = np.empty((K, self.N, 4)), np.empty((K, self.N, self.L)), \
+            np.empty((K, self.N, self.L, 4)), np.empty((K, 4))
+
+        def init_networks(ks: slice) -> None:  # each from its own generator: networks in threads (vmc.threads)
+            for k in range(K)[ks]:
+                rng = rngs[k]
+                # What the cameras see of the work space: the images of presented targets.
+                seen_targets = self.world.look(self.config.workspace.sample(rng, 2000))
+                metric[k] = self._metric(seen_targets)
+                box_lo, box_hi = self.image_box(seen_targets)
+                w[k] = box_lo + rng.random((self.N, 4)) * (box_hi - box_lo)
+                theta[k] = self._sample_poses(rng, low, high, seen_targets, init.kind)
+                A[k] = rng.uniform(-init.a_scale, init.a_scale, (self.N, self.L, 4))
+
+        per_network(K, K >= 2, init_networks)
+        self.metric = metric
+        return w, theta, A
 
     def _metric(self, seen_targets: np.ndarray) -> np.ndarray:
         """Diagonal camera-space metric (4,): ones, or each camera weighted by 1/spread² ("balanced").
