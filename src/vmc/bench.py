@@ -26,27 +26,36 @@ import numpy as np
 from .config import Config
 from .evaluation import positioning_error
 from .experiments import run_curve
-from .threads import threads
 from .learner import Learner
 from .reference import PlainLearner
+from .threads import threads
 
 _clock = time.process_time
 _wall = time.perf_counter
 
 
 @contextmanager
-def _threads(n: int | None):
-    """VMC_THREADS=n within (None: as the environment has it)."""
-    saved = os.environ.get("VMC_THREADS")
-    if n is not None:
-        os.environ["VMC_THREADS"] = str(n)
+def _environment(name: str, value: str | None):
+    """The environment variable `name` set to `value` within (None: as it is)."""
+    saved = os.environ.get(name)
+    if value is not None:
+        os.environ[name] = value
     try:
         yield
     finally:
         if saved is None:
-            os.environ.pop("VMC_THREADS", None)
+            os.environ.pop(name, None)
         else:
-            os.environ["VMC_THREADS"] = saved
+            os.environ[name] = saved
+
+
+def _curve(K: int, steps: int, clock: Callable[[], float], cls=Learner) -> tuple[float, int]:
+    """(seconds by `clock`, evaluations) of a whole curve of K networks: `steps` steps, 1000
+    targets every 100 steps, the learner's construction included."""
+    config = Config(seeds=tuple(range(K)))
+    started = clock()
+    c = run_curve(config, steps=steps, extend_at=None, eval_every=100, eval_targets=1000, learner=cls(config))
+    return clock() - started, len(c.step)
 
 
 def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = _clock) -> float:
@@ -123,30 +132,23 @@ def _process(args: list[str], repeats: int) -> float:
 def measure(quick: bool = False, compile_time: bool = False) -> dict[str, float]:
     """All benchmark figures, in seconds (per step, per evaluation, per curve, per process)."""
     parallel = threads()
-    with _threads(1):
+    with _environment("VMC_THREADS", "1"):
         r = _measure(quick, compile_time)
     r["threads"] = parallel
     if parallel > 1:
-        r.update(_in_threads(quick, parallel))
+        r.update(_in_threads(quick))
     return r
 
 
-def _in_threads(quick: bool, parallel: int) -> dict[str, float]:
-    """8 networks split among `parallel` threads, beside one network: wall seconds."""
+def _in_threads(quick: bool) -> dict[str, float]:
+    """8 networks split among threads (the environment's VMC_THREADS, or the cores),
+    beside one network: wall seconds."""
     n, repeats, curve_steps = (100, 1, 200) if quick else (2000, 5, 10_000)
     r = _interleaved({"step_1_wall": (Learner(Config()), n, None, None),
                       "step_8_threads": (Learner(Config(seeds=tuple(range(8)))), n, None, None)}, repeats, _wall)
-
-    def curve(K):
-        config = Config(seeds=tuple(range(K)))
-        started = _wall()
-        run_curve(config, steps=curve_steps, extend_at=None, eval_every=100, eval_targets=1000, learner=Learner(config))
-        return _wall() - started
-
-    with _threads(parallel):
-        first = curve(1)
-        r["curve_8_threads"] = curve(8)
-        r["curve_1_wall"] = min(first, curve(1))
+    first = _curve(1, curve_steps, _wall)[0]
+    r["curve_8_threads"] = _curve(8, curve_steps, _wall)[0]
+    r["curve_1_wall"] = min(first, _curve(1, curve_steps, _wall)[0])
     return r
 
 
@@ -177,36 +179,21 @@ def _measure(quick: bool, compile_time: bool) -> dict[str, float]:
 
     def evaluation(learner, compiled):
         """CPU seconds of one evaluation, compiled or the NumPy positioning (VMC_KERNEL=0)."""
-        saved = os.environ.get("VMC_KERNEL")
-        if not compiled:
-            os.environ["VMC_KERNEL"] = "0"
-        try:
+        with _environment("VMC_KERNEL", None if compiled else "0"):
             started = _clock()
             positioning_error(learner, 1000, corrections=2)
             return _clock() - started
-        finally:
-            if saved is None:
-                os.environ.pop("VMC_KERNEL", None)
-            else:
-                os.environ["VMC_KERNEL"] = saved
 
     for K, learner in ((1, one), (8, eight)):
         evaluation(learner, True)
         times = [(evaluation(learner, True), evaluation(learner, False)) for _ in range(1 + 2 * repeats)]
         r[f"eval_{K}"], r[f"eval_{K}_numpy"] = (min(x) for x in zip(*times))  # taking turns, as above
 
-    def curve(K, cls=Learner):
-        config = Config(seeds=tuple(range(K)))
-        started = _clock()
-        c = run_curve(config, steps=curve_steps, extend_at=None, eval_every=100, eval_targets=1000, learner=cls(config))
-        r["curve_evals"] = len(c.step)
-        return _clock() - started
-
     # One network's curve before and after the 8 networks' (the less disturbed of the two).
-    first = curve(1)
-    r["curve_8"] = curve(8)
-    r["curve_1"] = min(first, curve(1))
-    r["curve_1_numpy"] = curve(1, _NumpyRule)
+    first, r["curve_evals"] = _curve(1, curve_steps, _clock)
+    r["curve_8"] = _curve(8, curve_steps, _clock)[0]
+    r["curve_1"] = min(first, _curve(1, curve_steps, _clock)[0])
+    r["curve_1_numpy"] = _curve(1, curve_steps, _clock, _NumpyRule)[0]
     r.update(_startup(repeats, quick, one))
     if compile_time:
         r.update(_compile_times())

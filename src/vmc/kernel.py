@@ -30,6 +30,7 @@ only. Compiled code is cached on disk (cache=True): the first run on a machine c
 from __future__ import annotations
 
 import functools
+
 import numba
 import numpy as np
 
@@ -713,6 +714,8 @@ def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sl
 # handing a part to another thread costs some tens of microseconds.
 _PARALLEL_STEPS = 64
 _PARALLEL_TARGETS = 2000
+
+
 @functools.lru_cache(maxsize=8)
 def _lattice_index(shape: tuple) -> np.ndarray:
     """Squared lattice distances (N, N) as integers (indices into the per-step neighbourhood table),

@@ -57,7 +57,7 @@ def threads() -> int:
 def per_network(K: int, big: bool, run) -> None:
     """run(networks: slice) for all K networks: in one call, or (big enough work, several threads)
     in contiguous parts, the first in this thread and the others in the pool's threads."""
-    parts = min(K, threads()) if big else 1
+    parts = min(K, threads()) if big and K > 1 else 1
     if parts <= 1:
         run(slice(None))
         return
