@@ -75,7 +75,7 @@ class Session:
         self._options = Options.of(self._config(robot))
         self._running = False
         self._speed: float | None = None
-        self._done = collections.deque(maxlen=64)  # (time, steps taken in total) for the rate
+        self._done = collections.deque()  # (time, steps taken in total) over the rate's window
         self._throttle = Throttle(EVAL_PERIOD)
         self._driver: Driver | None = None  # trains self.learner by its plan (vmc.protocol)
         self._total = 0
@@ -501,7 +501,12 @@ class Session:
 
     def _after_steps(self, k: int = 1) -> None:
         self._total += k
-        self._done.append((time.perf_counter(), self._total))
+        now = time.perf_counter()
+        self._done.append((now, self._total))
+        # Kept by age, not by count: states come 20 to some hundred times a second (evaluations,
+        # batches in this process), and the readout must still span its RATE_SECONDS.
+        while self._done[0][0] < now - 2 * RATE_SECONDS:
+            self._done.popleft()
         self._announce_alarms()
 
     def _announce_alarms(self) -> None:
