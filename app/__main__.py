@@ -16,9 +16,9 @@ import os
 import sys
 from pathlib import Path
 
-from vmc.checks import first_line
-from vmc.gallery import NAMES as GALLERY_NAMES
-from vmc.meshes import PACKAGE_PATH_ENV
+from vmc.core.checks import first_line
+from vmc.world.gallery import NAMES as GALLERY_NAMES
+from vmc.world.meshes import PACKAGE_PATH_ENV
 
 from .session import ROBOTS, SEED_MAX
 
@@ -81,7 +81,7 @@ def custom_robot(args) -> tuple[str, object] | None:
     Raises vmc.ConfigError or RobotModelError (ValueErrors) with one line naming the problem.
     """
     from vmc import Config
-    from vmc.config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
+    from vmc.io.config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
 
     if args.urdf is None and args.config is None:
         return None
@@ -112,7 +112,7 @@ def gallery_robot(args) -> tuple[str, object] | None:
     """(name, Config) of a gallery arm given with --robot, its auto scene derived and checked; else None."""
     if args.robot is None or args.robot in ROBOTS:
         return None
-    from vmc.gallery import config_for
+    from vmc.io.config_file import gallery_config as config_for
 
     return args.robot, config_for(args.robot, seeds=(args.seed,))
 
@@ -120,15 +120,15 @@ def gallery_robot(args) -> tuple[str, object] | None:
 def check_drawing(config) -> None:
     """Raise RobotModelError (one line) if the arm of `config` cannot be drawn (a mesh file that is not
     a mesh); its meshes stay cached for the scene, which also says which ones are missing."""
-    from vmc.meshes import visual_model
-    from vmc.robot import ArmModel
+    from vmc.world.meshes import visual_model
+    from vmc.world.robot import ArmModel
 
     visual_model(ArmModel.from_urdf(config.arm, config.ee_link), warn=lambda line: None)
 
 
 def main(argv=None) -> None:
     """Start the visualiser and serve until Ctrl-C."""
-    from vmc.threads import one_blas_thread
+    from vmc.core.threads import one_blas_thread
 
     from .server import serve
 

@@ -4,7 +4,7 @@
 lock held (except `start`, which takes about a second); what the process sends back reaches the
 session through two callbacks given at construction:
 
-    on_state(state, news, why)   a state published by the run under way (vmc.persistence.live_state,
+    on_state(state, news, why)   a state published by the run under way (vmc.io.maps.live_state,
                                  or None), what happened since the last (evaluations, changes: see
                                  app/trainer.py), and why it was sent: "tick", "stop", "paused", "error: ..."
     on_fallback(reason)    no learner process from now on: the session trains in its own
@@ -18,7 +18,7 @@ import threading
 import time
 from typing import Callable
 
-from vmc.persistence import live_state, map_bytes
+from vmc.io.maps import live_state, map_bytes
 
 
 class LearnerLink:

@@ -15,7 +15,7 @@ page (the controls are also disabled there, but a disabled handle still fires it
 a client or Python sets it). `Panel.update(snapshot)` is called by the push loop and only writes
 to display elements.
 
-Map names from the browser are plain file names, checked by `vmc.persistence.safe_map_path`
+Map names from the browser are plain file names, checked by `vmc.io.maps.safe_map_path`
 against the maps folder: nothing a browser sends reads or writes anywhere else.
 """
 
@@ -31,9 +31,9 @@ import numpy as np
 import viser
 
 from vmc import ConfigError
-from vmc.checks import first_line as _first_line
-from vmc.config import BOOK_LENGTH
-from vmc.persistence import MapFileError, list_maps, safe_map_path
+from vmc.core.checks import first_line as _first_line
+from vmc.world.workspace import BOOK_LENGTH
+from vmc.io.maps import MapFileError, list_maps, safe_map_path
 
 from . import error_plot
 from .guard import LatestWins, bounded
@@ -272,7 +272,7 @@ class Panel:
                                           hint="Notice a change (arm or camera) from the images and re-learn "
                                                "quickly for a while."))
         self.rapid = c(gui.add_checkbox("Rapid learning", opt.rapid, hint="Learn in fewer movements: a head start for the "
-                                        "schedules, replayed targets and a self-model from the moves (vmc.rapid)."))
+                                        "schedules, replayed targets and a self-model from the moves (vmc.beyond.rapid)."))
         self.input_map = c(gui.add_dropdown("Input map", tuple(MAP_CHOICES.values()),
                                             initial_value=MAP_CHOICES[opt.input_map],
                                             hint="The book's Kohonen lattice, or a neural gas (nodes without a "

@@ -21,8 +21,8 @@ import viser.transforms as vtf
 from viser.extras import ViserUrdf
 
 from vmc import WorkSpace
-from vmc.config import BOOK_LENGTH  # other scenes scale the drawing by their length / the book's
-from vmc.meshes import visual_model
+from vmc.world.workspace import BOOK_LENGTH  # other scenes scale the drawing by their length / the book's
+from vmc.world.meshes import visual_model
 
 from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
 
@@ -216,7 +216,7 @@ class Scene:
     # --- updates ------------------------------------------------------------------------------
 
     def set_arm(self, arm) -> None:
-        """Show an arm (a vmc.ArmModel) drawn from its visual meshes (vmc.meshes: collision geometry
+        """Show an arm (a vmc.ArmModel) drawn from its visual meshes (vmc.world.meshes: collision geometry
         or a sphere where a mesh is missing, one warning line each). Rebuilt whenever the arm
         changes: yourdfpy ignores a changed fixed-joint origin (a lengthened segment)."""
         problem = drawable_arm_problem(arm)

@@ -33,11 +33,12 @@ from pathlib import Path
 import numpy as np
 
 from vmc import Config, ConfigError, Learner, Schedules
-from vmc.gallery import available as gallery_available, config_for as gallery_config
-from vmc.paths import smoothness, trace_diagonal
-from vmc.persistence import MapFileError, load_learner, map_networks, save_learner, set_live_state
-from vmc.protocol import Driver, Event, Plan, Throttle
-from vmc.schedules import SCHEDULE_NAMES as SCHEDULE_FIELDS
+from vmc.io.config_file import gallery_config
+from vmc.world.gallery import available as gallery_available
+from vmc.experiments.paths import smoothness, trace_diagonal
+from vmc.io.maps import MapFileError, load_learner, map_networks, save_learner, set_live_state
+from vmc.experiments.protocol import Driver, Event, Plan, Throttle
+from vmc.core.schedules import SCHEDULE_NAMES as SCHEDULE_FIELDS
 
 from .guard import bounded
 from .history import ErrorHistory
@@ -69,7 +70,7 @@ class Session:
         self._stop = threading.Event()
         self._robots: dict[str, Config] = {name: Config(arm=name) for name in ROBOTS}
         self._robots.update(robots or {})
-        # The gallery's arms (vmc.gallery, if installed): their auto scene is derived when first chosen.
+        # The gallery's arms (vmc.world.gallery, if installed): their auto scene is derived when first chosen.
         self._gallery = [r.name for r in gallery_available() if r.name not in self._robots]
         self._schedules = self._config(robot).schedules
         self._options = Options.of(self._config(robot))
@@ -77,7 +78,7 @@ class Session:
         self._speed: float | None = None
         self._done = collections.deque()  # (time, steps taken in total) over the rate's window
         self._throttle = Throttle(EVAL_PERIOD)
-        self._driver: Driver | None = None  # trains self.learner by its plan (vmc.protocol)
+        self._driver: Driver | None = None  # trains self.learner by its plan (vmc.experiments.protocol)
         self._total = 0
         self._generation = self._arm_version = 0
         self._message = ""
@@ -111,7 +112,7 @@ class Session:
         self.learner, self.robot, self.seed = learner, robot, int(seed)
         self._network = describe_config(learner.config)
         self.history = ErrorHistory()
-        # Alarms of fast re-learning (vmc.relearn) already in the network are not news.
+        # Alarms of fast re-learning (vmc.beyond.relearn) already in the network are not news.
         self._alarms_seen = 0 if learner.relearn is None else len(learner.relearn.alarms)
         self._generation += 1
         self._arm_version += 1
@@ -120,7 +121,7 @@ class Session:
         self._driver.evaluate()
 
     def _follow_plan(self, plan: Plan) -> None:
-        """Train the learner by `plan` from now on (lock held): the driver of vmc.protocol, with the
+        """Train the learner by `plan` from now on (lock held): the driver of vmc.experiments.protocol, with the
         session's hooks; the learner process gets the same plan with each run."""
         step_seconds = self._driver.step_seconds if self._driver is not None else 1e-3
         self._driver = Driver(self.learner, plan, evaluate=self._evaluate, on_event=self._on_event,
@@ -542,7 +543,7 @@ class Session:
         self._driver.evaluate()
 
     def _evaluate(self, learner: Learner) -> None:
-        """The driver's evaluation hook: a point of the error plot (vmc.protocol.Driver). A point that
+        """The driver's evaluation hook: a point of the error plot (vmc.experiments.protocol.Driver). A point that
         is not finite is divergence: not plotted, learning stops and the message line says so."""
         point = evaluation(learner, self.eval_targets)
         problem = not_finite(learner, point)

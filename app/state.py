@@ -12,7 +12,7 @@ import numpy as np
 from vmc import Config, ConfigError, Schedules
 
 ROBOTS = ("arm3", "arm5")  # the bundled arms; a custom URDF (--urdf / --config) is an extra entry
-# Ideal pinhole images, or a sensor (vmc.sensors) reporting pixel centres, sub-pixel centroids, or
+# Ideal pinhole images, or a sensor (vmc.world.sensors) reporting pixel centres, sub-pixel centroids, or
 # unquantised coordinates with noise only.
 SENSOR_KINDS = ("ideal", "center", "centroid", "exact")
 _SENSOR_WORDS = {"center": "pixel centres", "centroid": "sub-pixel centroids", "exact": "no pixel grid"}
@@ -40,8 +40,8 @@ class Options:
     sensor: str = "ideal"  # one of SENSOR_KINDS, for both cameras
     pixels: int = 512  # pixels across each sensor
     noise_px: float = 0.0  # Gaussian image noise, in pixels
-    relearn: bool = False  # fast re-learning after a change noticed from the cameras (vmc.relearn)
-    rapid: bool = False  # rapid learning: head start, replayed targets, self-model (vmc.rapid)
+    relearn: bool = False  # fast re-learning after a change noticed from the cameras (vmc.beyond.relearn)
+    rapid: bool = False  # rapid learning: head start, replayed targets, self-model (vmc.beyond.rapid)
     input_map: str = "lattice"  # "lattice" (Kohonen, the book) or "gas" (neural gas)
 
     def __post_init__(self):
@@ -73,9 +73,9 @@ class Options:
 
     def changes(self) -> dict:
         """The Config fields these options set."""
-        from vmc.rapid import RapidConfig
-        from vmc.relearn import RelearnConfig
-        from vmc.sensors import SensorModel
+        from vmc.beyond.rapid import RapidConfig
+        from vmc.beyond.relearn import RelearnConfig
+        from vmc.world.sensors import SensorModel
 
         sensors = None
         if self.sensor != "ideal":

@@ -11,7 +11,7 @@ every message a pickled tuple; both ends are this app, nothing else can connect)
 
     session -> trainer
       ("load", generation, map bytes)      a new network (Reset, Load, robot, seed): rebuild it
-      ("run", epoch, state, run)           continue from `state` (vmc.persistence.live_state)
+      ("run", epoch, state, run)           continue from `state` (vmc.io.maps.live_state)
       ("pause", epoch)                     stop and answer with the state
       ("quit",)
     trainer -> session
@@ -23,7 +23,7 @@ every message a pickled tuple; both ends are this app, nothing else can connect)
       ("ready",)                           once, when its imports are done
       ("loaded", generation) / ("failed", generation, message)
 
-`run` holds the plan (vmc.protocol.Plan: the "Reproduce the book" events, a stop), the speed
+`run` holds the plan (vmc.experiments.protocol.Plan: the "Reproduce the book" events, a stop), the speed
 (steps/s or None), the batch length in seconds, how many targets an evaluation draws, whether
 evaluations are throttled (running as fast as it goes: at most every `eval_seconds`, and every
 1000 steps), and how often to publish. The evaluations for the plot are made here, on the
@@ -53,8 +53,8 @@ def serve(conn) -> None:
 
 
 def _serve(conn) -> None:
-    from vmc.learner import compiled_kernel
-    from vmc.persistence import live_state, load_learner, set_live_state
+    from vmc.model.learner import compiled_kernel
+    from vmc.io.maps import live_state, load_learner, set_live_state
 
     compiled_kernel()  # numba's import (about a second) before "ready", not in the first step
     conn.send(("ready",))
@@ -91,8 +91,8 @@ def _serve(conn) -> None:
 
 def _train(conn, learner, epoch: int, run: dict, live_state, timing: dict):
     """Train by the run's plan until paused, its end or stop, or an error; return the message
-    that ended it (or None). The training itself is vmc.protocol.Driver's."""
-    from vmc.protocol import Driver, Throttle
+    that ended it (or None). The training itself is vmc.experiments.protocol.Driver's."""
+    from vmc.experiments.protocol import Driver, Throttle
 
     speed, batch_seconds = run["speed"], run["batch_seconds"]
     publish_seconds = run.get("publish_seconds", PUBLISH_SECONDS)

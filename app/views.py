@@ -15,8 +15,8 @@ import dataclasses
 
 import numpy as np
 
-from vmc.experiments import jacobian_test
-from vmc.lattice import lattice_edges
+from vmc.experiments.curves import jacobian_test
+from vmc.model.lattice import lattice_edges
 
 # Colours (RGB 0-255) shared by the 3-D scene and the 2-D pictures.
 EDGE = (70, 110, 185)

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_fuzz_maps import _same, _structure  # noqa: E402
 
 from vmc import Config, Learner  # noqa: E402
-from vmc.persistence import MapFileError, read_map, save_learner  # noqa: E402
+from vmc.io.maps import MapFileError, read_map, save_learner  # noqa: E402
 
 
 def main() -> None:

@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from vmc import Config, Learner, positioning_error
-from vmc.rapid import RapidConfig
-from vmc.sensors import SensorModel
+from vmc.beyond.rapid import RapidConfig
+from vmc.world.sensors import SensorModel
 
 
 def ideas(arm: str = "arm3") -> dict[str, Config]:
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     p.add_argument("--targets", type=int, default=1000)
     p.add_argument("--only", nargs="*", help="ideas whose name contains one of these")
     p.add_argument("--out", help="also write the table (Markdown) to this file")
-    p.add_argument("--arm", default="arm3", help="arm3 or arm5 (on arm5 the self-model is off: vmc.rapid)")
+    p.add_argument("--arm", default="arm3", help="arm3 or arm5 (on arm5 the self-model is off: vmc.beyond.rapid)")
     a = p.parse_args(argv)
     steps = [int(x) for x in a.steps.split(",")]
     lines = [f"`python benchmarks/rapid_ideas.py {' '.join(argv if argv is not None else sys.argv[1:])}`", "",

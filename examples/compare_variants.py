@@ -1,9 +1,9 @@
 """Compare variants: vmc's rule, the book's literal rule and fast re-learning, around an extension.
 
 What it shows:
-- variants as tokens (`vmc.variants.parse_variant`): "default" (vmc's rule), "book" (the literal
+- variants as tokens (`vmc.experiments.variants.parse_variant`): "default" (vmc's rule), "book" (the literal
   text, `Config.book()`), "relearn" (fast re-learning after a change the cameras notice), ...;
-- one change of the world at a step (`Change`, a `vmc.protocol.Event`), measured densely after it;
+- one change of the world at a step (`Change`, a `vmc.experiments.protocol.Event`), measured densely after it;
 - `recovery`: how many steps each variant needs to come back within 1.5× its error before.
 
     python examples/compare_variants.py --steps 10000 --change-at 7000 --seeds 4
@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 
 from vmc import Config
-from vmc.variants import Change, parse_variant, recovery, run_variant
+from vmc.experiments.variants import Change, parse_variant, recovery, run_variant
 
 
 def main(steps: int = 10_000, change_at: int = 7000, seeds: int = 4, variants=("default", "book", "relearn"),

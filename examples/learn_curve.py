@@ -2,10 +2,10 @@
 
 What it shows:
 - a `Config` with several seeds, trained in lockstep (one network per seed);
-- the book's protocol as a plan of the one training driver (`vmc.protocol.Plan.book`): learn,
+- the book's protocol as a plan of the one training driver (`vmc.experiments.protocol.Plan.book`): learn,
   measure the positioning error every `eval_every` steps on fresh targets with learning off,
   lengthen the last segment after `extend_at` steps and measure just before and after;
-- a `progress` hook, the summary table, and the picture (`vmc.plots.plot_curve`).
+- a `progress` hook, the summary table, and the picture (`vmc.experiments.plots.plot_curve`).
 
     python examples/learn_curve.py --steps 10000 --seeds 4 --out curve.png
 
@@ -18,8 +18,8 @@ import argparse
 import sys
 
 from vmc import Config
-from vmc.experiments import run_curve
-from vmc.plots import plot_curve
+from vmc.experiments.curves import run_curve
+from vmc.experiments.plots import plot_curve
 
 
 def main(steps: int = 10_000, seeds: int = 4, extend_at: int | None = 7000, eval_every: int = 100,
@@ -27,7 +27,7 @@ def main(steps: int = 10_000, seeds: int = 4, extend_at: int | None = 7000, eval
          quiet: bool = False):
     """Train `seeds` networks of the 3-joint arm for `steps` steps; write the curve to `out` (PNG).
 
-    Returns the `vmc.experiments.Curve` (steps, errors (E, seeds, 3) after 0, 1, 2 corrections).
+    Returns the `vmc.experiments.curves.Curve` (steps, errors (E, seeds, 3) after 0, 1, 2 corrections).
     """
     config = Config(arm="arm3", seeds=tuple(range(seeds)), lattice_shape=lattice)
     if extend_at is not None and extend_at > steps:

@@ -3,7 +3,7 @@
 What it shows:
 - a URDF written here (a 3-joint arm with longer segments than the book's), loaded with yourdfpy
   through `Config(arm=PATH, ee_link=NAME)`: any serial chain of revolute or prismatic joints works;
-- `vmc.config_file.with_auto_scene`: the book's box and cameras scaled to the arm's reach, and
+- `vmc.io.config_file.with_auto_scene`: the book's box and cameras scaled to the arm's reach, and
   `check_config`, which refuses a scene the arm cannot reach or the cameras cannot see (one line);
 - the learning curve of that arm (errors in its own length units: the box is bigger).
 
@@ -18,8 +18,8 @@ import argparse
 import os
 
 from vmc import Config
-from vmc.config_file import check_config, with_auto_scene
-from vmc.experiments import run_curve
+from vmc.io.config_file import check_config, with_auto_scene
+from vmc.experiments.curves import run_curve
 
 URDF = """<?xml version="1.0"?>
 <robot name="long_arm">

@@ -1,8 +1,8 @@
 """Reach with a saved map: train, save the learned map to a file, load it elsewhere and reach.
 
 What it shows:
-- training one network with the driver (`vmc.protocol.Driver`, a plan without evaluations);
-- `vmc.persistence.save_learner` / `load_learner`: one `.npz` file holds the configuration, the
+- training one network with the driver (`vmc.experiments.protocol.Driver`, a plan without evaluations);
+- `vmc.io.maps.save_learner` / `load_learner`: one `.npz` file holds the configuration, the
   arm and the learned w_r, θ_r, A_r; the loaded learner goes on exactly where the saved one was;
 - `Learner.reach`: the gross move and the corrective moves for a target, with learning off, and
   the error after each move (the 3-D target is used only to make its camera image and to score).
@@ -17,8 +17,8 @@ import argparse
 import numpy as np
 
 from vmc import Config, Learner
-from vmc.persistence import load_learner, save_learner
-from vmc.protocol import Driver, Plan
+from vmc.io.maps import load_learner, save_learner
+from vmc.experiments.protocol import Driver, Plan
 
 TARGETS = np.array([[0.3, 0.0, 0.1], [0.15, -0.3, 0.05], [0.45, 0.3, 0.2]])
 

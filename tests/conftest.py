@@ -5,10 +5,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def pytest_sessionstart(session):
-    """Compile the learning rule before any test runs. vmc.kernel caches its compiled code on disk,
+    """Compile the learning rule before any test runs. vmc.model.kernel caches its compiled code on disk,
     but on a fresh clone the first compile takes tens of seconds, which the app tests' learner
     processes must not pay inside their waits (with the cache filled this takes a few seconds)."""
-    from vmc.learner import compiled_kernel
+    from vmc.model.learner import compiled_kernel
 
     if compiled_kernel() is None:  # numba not installed: the NumPy rule, nothing to compile
         return

@@ -159,7 +159,7 @@ def test_reaching_uses_the_map_without_learning(app):
 
 
 def test_trace_the_diagonal_plays_the_learned_path(app):
-    from vmc.paths import trace_diagonal
+    from vmc.experiments.paths import trace_diagonal
 
     app.session.step(300)
     t = app.session.learner.t

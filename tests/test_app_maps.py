@@ -17,7 +17,7 @@ from app.__main__ import custom_robot, main, parse_args
 from app.server import startup_warning
 from app.session import Session
 from app.state import SENSOR_KINDS, Options
-from vmc.persistence import save_learner
+from vmc.io.maps import save_learner
 from helpers import click
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -124,7 +124,7 @@ def test_save_final_and_reach_from_the_command_line(capsys, tmp_path):
     assert "200 steps, seed 1" in lines[0] and "inside the work space" in lines[1]
     assert [line.split(":")[0].strip() for line in lines[2:]] == ["gross move", "correction 1", "correction 2"]
     errors = [float(line.rsplit("error", 1)[1]) for line in lines[2:]]
-    from vmc.persistence import load_learner
+    from vmc.io.maps import load_learner
 
     expected = load_learner(path).reach([0.3, 0.1, 0.1], corrections=2, network=1)["errors"]
     np.testing.assert_allclose(errors, expected, atol=1e-6)
@@ -140,7 +140,7 @@ def test_save_final_and_reach_from_the_command_line(capsys, tmp_path):
     (["reach", "--map", "CUT", "0.3", "0.1", "0.1"], "is truncated or corrupted"),
 ])
 def test_bad_reach_input(argv, message, capsys, tmp_path):
-    from vmc.persistence import save_learner
+    from vmc.io.maps import save_learner
 
     good = save_learner(Learner(Config(lattice_shape=(3, 4, 2))), tmp_path / "m.npz")
     (tmp_path / "cut.npz").write_bytes(good.read_bytes()[:300])

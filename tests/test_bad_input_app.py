@@ -18,7 +18,7 @@ import viser
 from websockets.sync.client import connect
 
 from vmc import Config, Learner, Schedules
-from vmc.persistence import save_learner
+from vmc.io.maps import save_learner
 
 from app.guard import bind_problem, bounded, value_problem
 from app.panel import Panel, slider_top

@@ -25,10 +25,10 @@ def _poisoned(real):
 
 @pytest.fixture
 def non_finite_errors(monkeypatch):
-    import vmc.experiments
-    import vmc.variants
+    import vmc.experiments.curves
+    import vmc.experiments.variants
 
-    for module in (vmc.experiments, vmc.variants):
+    for module in (vmc.experiments.curves, vmc.experiments.variants):
         monkeypatch.setattr(module, "positioning_error", _poisoned(module.positioning_error))
 
 

@@ -12,8 +12,8 @@ import pytest
 
 from vmc import Config, ConfigError, Learner
 from vmc.cli import main
-from vmc.config_file import load_config
-from vmc.persistence import save_learner
+from vmc.io.config_file import load_config
+from vmc.io.maps import save_learner
 
 QUICK = ["--steps", "20", "--seeds", "1", "--lattice", "3x4x2", "--eval-every", "10", "--eval-targets", "10",
          "--quiet", "--no-plot"]
@@ -86,7 +86,7 @@ def test_a_full_disk_is_seen_before_learning(capsys, tmp_path, monkeypatch):
 
 
 def test_a_write_that_fails_after_the_work_leaves_nothing_half_written(capsys, tmp_path, monkeypatch):
-    from vmc.experiments import Curve
+    from vmc.experiments.curves import Curve
 
     def full_disk(self, path):
         with open(path, "w") as f:

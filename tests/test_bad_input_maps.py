@@ -14,7 +14,7 @@ import pytest
 
 from vmc import Config, Learner
 from vmc.cli import main
-from vmc.persistence import MapFileError, load_learner, map_networks, save_learner
+from vmc.io.maps import MapFileError, load_learner, map_networks, save_learner
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """Sizes that do not fit this machine are refused before anything is allocated, in one line that
-names the value, the memory it would need and the limit (vmc.limits). Rows of docs/bad-input.md."""
+names the value, the memory it would need and the limit (vmc.core.limits). Rows of docs/bad-input.md."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import re
 
 import pytest
 
-from vmc import Config, ConfigError, limits
+from vmc import Config, ConfigError
+from vmc.core import limits
 from vmc.cli import main
 
 GIB = 1 << 30

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vmc.cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from vmc.world.cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
 
 
 def test_hand_checked_projection():

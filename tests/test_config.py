@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from vmc.config import Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
-from vmc.cameras import PinholeCamera, StereoPair
+from vmc.model.config import Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from vmc.world.cameras import PinholeCamera, StereoPair
 
 
 @pytest.mark.parametrize("field, initial, final", [

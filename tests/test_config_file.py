@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, RobotModelError, Schedules, positioning_error
-from vmc.config_file import config_to_toml, load_config
+from vmc.io.config_file import config_to_toml, load_config
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -186,9 +186,9 @@ def test_files_that_cannot_be_read(tmp_path):
 
 def test_every_config_field_round_trips_through_toml(tmp_path):
     """Sensor model, fast re-learning, the input map and the gas too: TOML expresses every field."""
-    from vmc.neural_gas import GasConfig
-    from vmc.relearn import RelearnConfig
-    from vmc.sensors import SensorModel
+    from vmc.beyond.neural_gas import GasConfig
+    from vmc.beyond.relearn import RelearnConfig
+    from vmc.world.sensors import SensorModel
 
     config = Config(seeds=(0, 3), sensors=(SensorModel(1024, "centroid", 0.3), None),
                     relearn=RelearnConfig(window=30), input_map="gas", lattice_shape=(50, 1, 1),

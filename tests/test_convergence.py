@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, Schedules
-from vmc.experiments import run_curve
+from vmc.experiments.curves import run_curve
 
 pytestmark = pytest.mark.slow
 

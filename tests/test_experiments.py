@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, Learner
-from vmc.experiments import (CSV_COLUMNS, Curve, ExperimentError, box_edges, evaluation_steps, figure_state,
+from vmc.experiments.curves import (CSV_COLUMNS, Curve, ExperimentError, box_edges, evaluation_steps, figure_state,
                              figure_states, run_curve)
 
 SMALL = Config(lattice_shape=(3, 4, 2), seeds=(0, 1))
@@ -98,7 +98,7 @@ def test_figure_states_at_the_requested_stages():
 
 def test_pictures_are_written(tmp_path):
     pytest.importorskip("matplotlib")
-    from vmc.plots import plot_curve, plot_figures
+    from vmc.experiments.plots import plot_curve, plot_figures
 
     curve = run_curve(SMALL, steps=100, extend_at=50, eval_every=50, eval_targets=20)
     plot_curve(curve, tmp_path / "curve.png")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, Learner
-from vmc.persistence import MapFileError, load_learner, read_map, save_learner
+from vmc.io.maps import MapFileError, load_learner, read_map, save_learner
 
 FLIPS, CUTS, FULL_LOADS = 400, 60, 3
 

@@ -8,9 +8,9 @@ import pytest
 
 from vmc import RobotModelError
 from vmc.cli import main
-from vmc.gallery import GALLERY, INSTALL_HINT, available, robot
-from vmc.reach import INIT_MARGIN, INIT_POSES, auto_scene, init_fraction
-from vmc.robot import ArmModel
+from vmc.world.gallery import GALLERY, INSTALL_HINT, available, robot
+from vmc.world.scene import INIT_MARGIN, INIT_POSES, auto_scene, init_fraction
+from vmc.world.robot import ArmModel
 
 pytestmark = pytest.mark.skipif(not available(), reason="example-robot-data (the robots extra) is not installed")
 
@@ -70,7 +70,7 @@ def test_humanoid_and_small_arms_get_an_auto_scene_their_init_accepts(name):
 
 def test_app_start_up_errors_are_the_clis_one_liners(capsys, tmp_path):
     from app.__main__ import main as app_main
-    from vmc.bench_joints import serial_chain_urdf
+    from vmc.experiments.bench_joints import serial_chain_urdf
 
     with pytest.raises(SystemExit) as info:
         app_main(["--robot", "ur6"])

@@ -1,4 +1,4 @@
-"""The compiled kernel (vmc.kernel) against the NumPy rule it mirrors (vmc.learner.Learner._step).
+"""The compiled kernel (vmc.model.kernel) against the NumPy rule it mirrors (vmc.model.learner.Learner._step).
 
 One step from the same state agrees to rounding; generators, counters and the divergence guard
 behave the same; evaluations agree; whole runs converge alike. No timings here (see `vmc bench`).
@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vmc.config import Config, GasConfig, Schedule, Schedules
-from vmc.evaluation import positioning_error
-from vmc.experiments import run_curve
-from vmc.learner import Learner
+from vmc.model.config import Config, GasConfig, Schedule, Schedules
+from vmc.model.evaluation import positioning_error
+from vmc.experiments.curves import run_curve
+from vmc.model.learner import Learner
 
 pytest.importorskip("numba")
 
@@ -127,7 +127,7 @@ def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, a
     states, counters, the last movement and the evaluation are those of one thread exactly."""
     import threading
 
-    import vmc.kernel as kernel
+    import vmc.model.kernel as kernel
 
     seen = set()
     original = kernel.learn_redundant if arm == "arm5" else kernel.learn
@@ -154,7 +154,7 @@ def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, a
 
 
 def test_vmc_threads_must_be_a_number(monkeypatch):
-    from vmc.threads import threads
+    from vmc.core.threads import threads
 
     monkeypatch.setenv("VMC_THREADS", "two")
     with pytest.raises(ValueError, match="VMC_THREADS must be a whole number of threads, got 'two'"):
@@ -181,7 +181,7 @@ def test_evaluation_agrees_with_the_numpy_positioning(monkeypatch):
 
 def test_compiled_positioning_agrees_in_blocks_and_with_unseen_targets():
     """Targets are positioned _BLOCK at a time (a short last block, a block with an unseen target)."""
-    from vmc.learner import position
+    from vmc.model.learner import position
 
     learner = Learner(Config(seeds=(0, 1)))
     learner.step(300)
@@ -195,7 +195,7 @@ def test_compiled_positioning_agrees_in_blocks_and_with_unseen_targets():
     np.testing.assert_allclose(compiled.seen, plain.seen, rtol=0, atol=1e-12)
     assert np.isnan(compiled.seen[:, 1, 40]).all() and np.isfinite(compiled.seen[:, 1, 41]).all()
     # The compiled sine and cosine (fdlibm's polynomials) against libm's, beyond the reduction's range too.
-    from vmc import kernel
+    from vmc.model import kernel
 
     x = np.concatenate([np.linspace(-40, 40, 20001), [1e6, -3e7, np.pi / 4, -np.pi / 2]])
     sin, cos = np.array([kernel._sincos(v) for v in x]).T
@@ -249,9 +249,9 @@ class _NumpyLearner(Learner):
 
 
 def test_a_saved_arm_reads_without_yourdfpy_and_moves_as_the_loaded_one(tmp_path):
-    from vmc.persistence import load_learner, save_learner
-    from vmc.robot import RobotModelError
-    from vmc.saved_arm import LazyURDF, chain_names
+    from vmc.io.maps import load_learner, save_learner
+    from vmc.world.robot import RobotModelError
+    from vmc.world.saved_arm import LazyURDF, chain_names
 
     learner = Learner(Config(arm="arm5", lattice_shape=SMALL))
     learner.step(5)
@@ -277,7 +277,7 @@ def test_vmc_reach_imports_neither_yourdfpy_nor_numba(tmp_path):
     import subprocess
     import sys
 
-    from vmc.persistence import save_learner
+    from vmc.io.maps import save_learner
 
     learner = Learner(Config(lattice_shape=SMALL))
     learner.step(5)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, DivergenceError, InitConfig, Learner, Schedule, Schedules, WorkSpace, positioning_error
-from vmc.world import World
+from vmc.world.world import World
 
 
 class FixedRng:
@@ -213,7 +213,7 @@ def test_learn_at_a_placed_target():
 
 def test_winners_in_blocks_of_targets_are_the_winners_of_all_at_once(monkeypatch):
     """A large evaluation is scored in blocks of targets (memory); the winners must not change."""
-    import vmc.learner as learner_module
+    import vmc.model.learner as learner_module
 
     rng = np.random.default_rng(0)
     w, u, metric = rng.normal(size=(3, 50, 4)), rng.normal(size=(3, 1001, 4)), rng.uniform(0.5, 2.0, (3, 4))
@@ -231,7 +231,7 @@ def test_initial_poses_tested_in_blocks_are_those_tested_all_at_once(monkeypatch
     batch at once in one thread gives."""
     import dataclasses
 
-    import vmc.learner as learner_module
+    import vmc.model.learner as learner_module
 
     config = Config(arm=arm, seeds=(0, 1, 2))
     config = dataclasses.replace(config, init=dataclasses.replace(config.init, kind=kind))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
-from vmc.neural_gas import GasConfig, rank_neighbourhood, ranks
+from vmc.beyond.neural_gas import GasConfig, rank_neighbourhood, ranks
 
 
 def test_ranks_order_nodes_by_distance():

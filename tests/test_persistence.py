@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from vmc import Config, Learner, Schedules, positioning_error, robot_path
-from vmc.persistence import (FORMAT_VERSION, MapFileError, list_maps, live_state, load_learner, map_bytes, map_networks,
+from vmc.io.maps import (FORMAT_VERSION, MapFileError, list_maps, live_state, load_learner, map_bytes, map_networks,
                              safe_map_path, save_learner, set_live_state)
-from vmc.relearn import RelearnConfig
-from vmc.sensors import SensorModel
+from vmc.beyond.relearn import RelearnConfig
+from vmc.world.sensors import SensorModel
 
 SMALL = Config(lattice_shape=(4, 5, 3), seeds=(3,))
 
@@ -223,6 +223,26 @@ def test_foreign_files_are_refused(tmp_path):
     assert "not a vmc map (header format 'something-else')" in _load_error(fake)
 
 
+def test_a_map_written_before_the_modules_moved_into_subpackages_loads(tmp_path):
+    """Maps name their configuration's types by module; those of the flat layout (vmc.config,
+    vmc.sensors, vmc.relearn, ...) are found where the types are now."""
+    sensor = SensorModel(pixels=512, mode="centroid", noise_std=0.3)
+    learner = Learner(Config(lattice_shape=(4, 5, 3), seeds=(1,), sensors=(sensor, sensor), relearn=RelearnConfig()))
+    learner.step(60)
+    members = _members(save_learner(learner, tmp_path / "new"))
+    text = str(np.load(io.BytesIO(members["header.npy"])))
+    old = text
+    for new_name, old_name in [("vmc.model.config:", "vmc.config:"), ("vmc.world.workspace:", "vmc.config:"),
+                               ("vmc.world.sensors:", "vmc.sensors:"), ("vmc.beyond.relearn:", "vmc.relearn:"),
+                               ("vmc.world.cameras:", "vmc.cameras:"), ("vmc.core.schedules:", "vmc.schedules:")]:
+        old = old.replace(f'"{new_name}', f'"{old_name}')
+    assert '"vmc.sensors:SensorModel"' in old and '"vmc.config:WorkSpace"' in old and "vmc.model." not in old
+    members["header.npy"] = _npy(np.array(old))
+    flat = tmp_path / "flat.npz"
+    _write(flat, members)
+    _assert_same_state(load_learner(flat), learner)
+
+
 def test_a_newer_format_version_is_refused(tmp_path, saved):
     members = _members(saved)
     header = _header(members)
@@ -297,7 +317,7 @@ def test_helper_state_and_moved_cameras_round_trip(tmp_path):
     fields = {f.name for f in dataclasses.fields(Config)}
     changes = {}
     if "sensors" in fields:
-        from vmc.sensors import SensorModel
+        from vmc.world.sensors import SensorModel
 
         changes["sensors"] = (SensorModel(pixels=512, noise_std=0.5), None)
     learner = Learner(Config(arm="arm5", lattice_shape=(3, 4, 2), seeds=(0, 1), **changes))

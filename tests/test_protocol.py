@@ -1,4 +1,4 @@
-"""vmc.protocol: the one training driver (plans of steps, evaluations and changes of the world)."""
+"""vmc.experiments.protocol: the one training driver (plans of steps, evaluations and changes of the world)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vmc import Config, DivergenceError, InitConfig, Learner
-from vmc.checks import ExperimentError
-from vmc.protocol import Driver, Event, Plan, Throttle
+from vmc.core.checks import ExperimentError
+from vmc.experiments.protocol import Driver, Event, Plan, Throttle
 
 SMALL = Config(lattice_shape=(4, 5, 3), seeds=(0,))
 

@@ -1,16 +1,16 @@
-"""Rapid learning (vmc.rapid, vmc.self_model): knee schedules, pose memory, self-model, real runs."""
+"""Rapid learning (vmc.beyond.rapid, vmc.beyond.self_model): knee schedules, pose memory, self-model, real runs."""
 
 import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
-from vmc.config import Schedules
-from vmc.config_file import config_from_dict, config_to_dict
-from vmc.persistence import load_learner, map_bytes
-from vmc import self_model
-from vmc.rapid import KneeSchedule, RapidConfig
-from vmc.relearn import RelearnConfig
-from vmc.variants import movements_to, parse_variant, run_variant, Change, table
+from vmc.model.config import Schedules
+from vmc.io.config_file import config_from_dict, config_to_dict
+from vmc.io.maps import load_learner, map_bytes
+from vmc.beyond import self_model
+from vmc.beyond.rapid import KneeSchedule, RapidConfig
+from vmc.beyond.relearn import RelearnConfig
+from vmc.experiments.variants import movements_to, parse_variant, run_variant, Change, table
 
 
 def test_knee_schedule_reaches_its_knee_then_the_book_final_at_t_max():
@@ -121,7 +121,7 @@ def test_config_file_key_and_variant_token():
 
 
 def test_self_model_fitted_from_moves_predicts_images_and_jacobians():
-    """From 60 commanded poses and their images alone, the model of vmc.self_model predicts where the
+    """From 60 commanded poses and their images alone, the model of vmc.beyond.self_model predicts where the
     cameras see the hand for new poses, and d image / dθ, to the precision of the arithmetic."""
     learner = Learner(Config(seeds=(0,)))
     prismatic = np.asarray(learner.world.arm.prismatic)
@@ -219,7 +219,7 @@ def test_a_diverged_network_keeps_its_poses():
 def test_nanmedian_rows_is_numpys_nanmedian():
     import warnings
 
-    from vmc.rapid import nanmedian_rows
+    from vmc.beyond.rapid import nanmedian_rows
 
     rng = np.random.default_rng(0)
     for _ in range(2000):
@@ -234,7 +234,7 @@ def test_nanmedian_rows_is_numpys_nanmedian():
 
 
 def test_the_model_fit_in_threads_is_the_fit_in_one(monkeypatch):
-    from vmc.self_model import fit
+    from vmc.beyond.self_model import fit
 
     rng = np.random.default_rng(1)
     g = rng.normal(size=(5, 2, 27, 27))

@@ -1,11 +1,11 @@
-"""The redundant 5-joint arm: null-space machinery (vmc.redundant) and the diagonal-path test (vmc.paths)."""
+"""The redundant 5-joint arm: null-space machinery (vmc.model.redundant) and the diagonal-path test (vmc.experiments.paths)."""
 
 import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
-from vmc.paths import diagonal, path_test, smoothness, trace_diagonal
-from vmc.redundant import midrange, null_space_projector, secant_update
+from vmc.experiments.paths import diagonal, path_test, smoothness, trace_diagonal
+from vmc.model.redundant import midrange, null_space_projector, secant_update
 
 
 def _true_projector(learner, theta, k):

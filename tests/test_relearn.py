@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
-from vmc.persistence import load_learner, map_bytes
-from vmc.relearn import ReLearner, RelearnConfig, fit_fundamental, node_spacing, sampson_distance
-from vmc.sensors import parse_sensor
-from vmc.world import World
+from vmc.io.maps import load_learner, map_bytes
+from vmc.beyond.relearn import ReLearner, RelearnConfig, fit_fundamental, node_spacing, sampson_distance
+from vmc.world.sensors import parse_sensor
+from vmc.world.world import World
 
 
 EVAL_TARGETS = 10_000  # for the recovery ratios of the slow tests
@@ -61,7 +61,7 @@ def test_relearn_options_are_checked():
 def test_detection_alone_leaves_learning_bit_identical():
     plain = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1)))
     watched = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1), relearn=RelearnConfig(respond=False)))
-    plain.step(400, kernel=False)  # the NumPy rule, as the watched learner's (vmc.kernel does not cover relearn)
+    plain.step(400, kernel=False)  # the NumPy rule, as the watched learner's (vmc.model.kernel does not cover relearn)
     watched.step(400)
     for name in ("w", "theta", "A"):
         assert np.array_equal(getattr(plain, name), getattr(watched, name))
@@ -142,7 +142,7 @@ def test_the_relative_change_of_A_stays_the_size_of_the_winners_for_a_redundant_
     """The 5-joint arm's A_r (5 × 4) have a 4th singular value near zero (images of 3-D points span
     3 dimensions), and it differs from node to node by orders of magnitude; R = ΔA pinv(A_s)
     leaves it out, or a winner with the smallest would change the others hugely."""
-    import vmc.relearn as relearn_module
+    import vmc.beyond.relearn as relearn_module
 
     learner = Learner(Config(arm="arm5", lattice_shape=(3, 4, 2), seeds=(0,), relearn=RelearnConfig(w_strength=0, follow=0)))
     learner.step(300)
@@ -222,7 +222,7 @@ def trained_pair():
     out = []
     for relearn in (None, RelearnConfig()):
         learner = Learner(Config(seeds=(0, 1), relearn=relearn))
-        learner.step(5000, kernel=False)  # both the NumPy rule (vmc.kernel does not cover relearn)
+        learner.step(5000, kernel=False)  # both the NumPy rule (vmc.model.kernel does not cover relearn)
         out.append(learner)
     return out
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yourdfpy
 
-from vmc.robot import ArmModel, RobotModelError, robot_path
+from vmc.world.robot import ArmModel, RobotModelError, robot_path
 
 
 def yourdfpy_positions(urdf, ee_link, thetas):

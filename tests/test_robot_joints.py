@@ -11,12 +11,12 @@ import pytest
 import yourdfpy
 
 from vmc import RobotModelError
-from vmc.bench_joints import serial_chain_urdf
-from vmc.cameras import BOOK_CAMERAS
-from vmc.config import WorkSpace
-from vmc.meshes import mesh_candidates, resolve_mesh, visual_model
-from vmc.robot import TOOL_LINK_SUFFIX, ArmModel
-from vmc.world import World
+from vmc.experiments.bench_joints import serial_chain_urdf
+from vmc.world.cameras import BOOK_CAMERAS
+from vmc.world.workspace import WorkSpace
+from vmc.world.meshes import mesh_candidates, resolve_mesh, visual_model
+from vmc.world.robot import TOOL_LINK_SUFFIX, ArmModel
+from vmc.world.world import World
 
 LIMIT = '<limit lower="-2" upper="2" effort="1" velocity="1"/>'
 
@@ -74,7 +74,7 @@ def test_joints_off_the_chain_are_held_within_their_limits_and_pose_the_whole_ur
 
 
 def test_the_panda_has_its_fingers_off_the_chain():
-    from vmc.gallery import robot
+    from vmc.world.gallery import robot
 
     panda = robot("panda")
     arm = ArmModel.from_urdf(panda.path, panda.ee_link)
@@ -172,7 +172,7 @@ def test_mesh_paths_resolve_the_way_ros_users_expect(tmp_path, monkeypatch):
     assert resolve_mesh("package://third/e.stl", here) is None
     assert resolve_mesh("package://third/e.stl", here, [elsewhere]) == elsewhere / "third" / "e.stl"  # --package-path
     monkeypatch.setenv("VMC_PACKAGE_PATH", str(elsewhere))
-    from vmc.meshes import search_path
+    from vmc.world.meshes import search_path
     assert resolve_mesh("package://third/e.stl", here, search_path()) == elsewhere / "third" / "e.stl"
     assert mesh_candidates("d.stl", here, [elsewhere]) == [here / "d.stl", elsewhere / "d.stl"]
 

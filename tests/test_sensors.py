@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vmc import Config, ConfigError, Learner, World, positioning_error
-from vmc.sensors import SensorArray, SensorModel, parse_sensor
+from vmc.world.sensors import SensorArray, SensorModel, parse_sensor
 
 
 def test_center_mode_reports_pixel_centres():

@@ -8,8 +8,8 @@ import pytest
 
 from vmc import Config, Learner, positioning_error
 from vmc.cli import main
-from vmc.experiments import ExperimentError
-from vmc.variants import Change, parse_shift, parse_variant, recovery, run_variant
+from vmc.experiments.curves import ExperimentError
+from vmc.experiments.variants import Change, parse_shift, parse_variant, recovery, run_variant
 
 SMALL = Config(lattice_shape=(3, 4, 2), seeds=(0, 1))
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vmc import ArmModel, Config, ConfigError, Learner, Schedules, WorkSpace, positioning_error
-from vmc.reach import auto_scene, check_scene, unreachable
+from vmc.world.scene import auto_scene, check_scene, unreachable
 
 SLIDER_URDF = """<?xml version="1.0"?>
 <robot name="slider">

@@ -13,8 +13,8 @@ import os
 import sys
 import time
 
-from .checks import first_line
-from .schedules import SCHEDULE_NAMES
+from .core.checks import first_line
+from .core.schedules import SCHEDULE_NAMES
 
 EXIT_USAGE = 2
 
@@ -72,7 +72,7 @@ def _lattice(text: str) -> tuple[int, int, int]:
         shape = tuple(int(p) for p in parts)
     except ValueError:
         shape = ()
-    from .config import LATTICE_MIN
+    from .model.config import LATTICE_MIN
 
     if len(shape) != 3 or min(shape) < LATTICE_MIN:
         raise argparse.ArgumentTypeError(f"expected three sizes >= {LATTICE_MIN} like 7x12x4, got {text!r}")
@@ -151,10 +151,10 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="real cameras: PX pixels across each sensor, MODE center (default), centroid (1/10 px) "
                         "or exact, Gaussian noise NOISE pixels; e.g. 1024:centroid:0.3")
     x.add_argument("--relearn", action="store_true",
-                   help="notice a sudden change from the cameras and re-learn fast (vmc.relearn)")
+                   help="notice a sudden change from the cameras and re-learn fast (vmc.beyond.relearn)")
     x.add_argument("--rapid", action="store_true",
                    help="learn to reach in hundreds of movements: shorter schedules, replayed targets and a "
-                        "self-model fitted from the moves (vmc.rapid)")
+                        "self-model fitted from the moves (vmc.beyond.rapid)")
     x.add_argument("--input-map", choices=("lattice", "gas"), default="lattice",
                    help="the book's Kohonen lattice (default) or a neural gas")
     x.add_argument("--nodes", type=_int_at_least(2), default=None, metavar="N",
@@ -292,7 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def config_from_args(args, seeds: tuple[int, ...]):
     """The `Config` the command-line options describe (raises ConfigError on impossible values)."""
-    from .config import Config, InitConfig, Schedules
+    from .model.config import Config, InitConfig, Schedules
 
     values = {}
     for name in SCHEDULE_NAMES:
@@ -315,7 +315,7 @@ def config_from_args(args, seeds: tuple[int, ...]):
         null_space_explore=args.null_space_explore,
         midrange_gain=args.midrange_gain,
     )
-    from .variants import apply_flags
+    from .experiments.variants import apply_flags
 
     return apply_flags(_with_scene(config, args, values), args)
 
@@ -324,7 +324,7 @@ def _apply_gallery_robot(args) -> None:
     """--robot NAME: the gallery arm's URDF and end-effector link (unless --ee-link is given), auto scene."""
     if getattr(args, "robot", None) is None:
         return
-    from .gallery import robot
+    from .world.gallery import robot
 
     entry = robot(args.robot)
     if args.arm != "arm3":
@@ -346,7 +346,7 @@ _FLAG_FIELDS = {
 
 def _with_scene(config, args, schedule_values: dict):
     """Apply --config FILE and --auto-scene to the flags' `config`; check the scene of any arm."""
-    from .config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
+    from .io.config_file import FLAG_NAMES, check_config, merge_with_file, with_auto_scene
 
     if getattr(args, "config", None):
         overrides = {field: getattr(config, field) for field, flags in _FLAG_FIELDS.items()
@@ -397,7 +397,7 @@ class Progress:
 def _out_dir(path: str, flag: str = "--out", need: int = 4 << 20) -> str:
     """Create the output folder and check, before any work, that it takes files and has `need`
     bytes free (outputs that fail after an hour of learning are worse than a refusal now)."""
-    from .persistence import check_writable
+    from .io.maps import check_writable
 
     if not path:
         raise UsageError(f"{flag} '': give a folder")
@@ -411,7 +411,7 @@ def _out_dir(path: str, flag: str = "--out", need: int = 4 << 20) -> str:
 
 def _check_save_final(target: str | None, need: int) -> None:
     """--save-final FILE: a file name in an existing folder that takes a map of `need` bytes."""
-    from .persistence import check_writable
+    from .io.maps import check_writable
 
     if target is None:
         return
@@ -437,9 +437,9 @@ def _written(path: str, write) -> str:
 
 
 def _check_sizes(args) -> None:
-    """Refuse sizes this machine cannot hold (vmc.limits), before anything is built; the joint count
+    """Refuse sizes this machine cannot hold (vmc.core.limits), before anything is built; the joint count
     is that of the smallest arm here (the arm's own is checked when the configuration has it)."""
-    from . import limits
+    from .core import limits
 
     nodes = getattr(args, "nodes", None)
     if nodes is not None:
@@ -470,9 +470,9 @@ def _pictures_possible(args) -> None:
 
 
 def cmd_curve(args) -> int:
-    from . import limits
-    from .experiments import run_curve
-    from .learner import Learner
+    from .core import limits
+    from .experiments.curves import run_curve
+    from .model.learner import Learner
 
     _check_sizes(args)
     if args.no_extend:
@@ -489,7 +489,7 @@ def cmd_curve(args) -> int:
     out = _out_dir(args.out)
     _pictures_possible(args)
     if args.shift_at is not None:
-        from .variants import change_from_args, curve_with_change
+        from .experiments.variants import change_from_args, curve_with_change
 
         written, result = curve_with_change(config, change_from_args(args, args.steps), args,
                                             Progress("curve", not args.quiet))
@@ -504,7 +504,7 @@ def cmd_curve(args) -> int:
                       eval_targets=args.eval_targets, progress=Progress("curve", not args.quiet), learner=learner)
     written = [_written(os.path.join(out, "curve.csv"), curve.write_csv)]
     if not args.no_plot:
-        from .plots import plot_curve
+        from .experiments.plots import plot_curve
 
         png = os.path.join(out, "curve.png")
         sigma_out = config.schedules.sigma_out
@@ -514,7 +514,7 @@ def cmd_curve(args) -> int:
     print(curve.summary())
     diverged = curve.divergence()  # the learner's guard stopped a seed, or its errors are NaN or infinite
     if args.save_final is not None and diverged is None:
-        from .persistence import save_learner
+        from .io.maps import save_learner
 
         written.append(str(save_learner(learner, args.save_final)))
     print("wrote " + ", ".join(written))
@@ -526,8 +526,8 @@ def cmd_curve(args) -> int:
 
 
 def cmd_figures(args) -> int:
-    from .experiments import figure_states
-    from .plots import plot_figures
+    from .experiments.curves import figure_states
+    from .experiments.plots import plot_figures
 
     _check_sizes(args)
     config = config_from_args(args, (args.seed,))
@@ -542,7 +542,7 @@ def cmd_figures(args) -> int:
 def cmd_reach(args) -> int:
     import numpy as np
 
-    from .persistence import load_learner
+    from .io.maps import load_learner
 
     learner = load_learner(args.map, lazy_urdf=True)  # yourdfpy only if the arm's URDF is used
     if args.network >= learner.K:
@@ -561,7 +561,7 @@ def cmd_reach(args) -> int:
 
 
 def cmd_path(args) -> int:
-    from .paths import path_test
+    from .experiments.paths import path_test
 
     _check_sizes(args)
     config = config_from_args(args, tuple(range(args.seed_base, args.seed_base + args.seeds)))
@@ -573,7 +573,7 @@ def cmd_path(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .variants import Change, compare, parse_shift, parse_variant, table
+    from .experiments.variants import Change, compare, parse_shift, parse_variant, table
 
     _check_sizes(args)
     base = config_from_args(args, tuple(range(args.seeds)))
@@ -607,7 +607,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_robots(args) -> int:
-    from .gallery import listing, measure, robot
+    from .experiments.gallery import measure
+    from .world.gallery import listing, robot
 
     for name in args.names:
         robot(name)  # an unknown name: one line, before anything runs
@@ -619,8 +620,8 @@ def cmd_robots(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench
-    from .bench_joints import run_joints_bench
+    from .experiments.bench import run_bench
+    from .experiments.bench_joints import run_joints_bench
 
     if args.joints:
         run_joints_bench(quick=args.quick)
@@ -630,13 +631,13 @@ def cmd_bench(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .config import ConfigError
-    from .limits import LimitError
-    from .persistence import MapFileError
-    from .robot import RobotModelError
-    from .threads import one_blas_thread
+    from .model.config import ConfigError
+    from .core.limits import LimitError
+    from .io.maps import MapFileError
+    from .world.robot import RobotModelError
+    from .core.threads import one_blas_thread
 
-    one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
+    one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.core.threads)
 
     parser = build_parser()
     try:

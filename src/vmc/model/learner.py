@@ -19,12 +19,12 @@ import numpy as np
 
 from .config import Config, ConfigError
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
-from .neural_gas import NeuralGas
-from .rapid import PoseMemory
-from .relearn import ReLearner
-from .threads import one_blas_thread, per_network
+from ..beyond.neural_gas import NeuralGas
+from ..beyond.rapid import PoseMemory
+from ..beyond.relearn import ReLearner
+from ..core.threads import one_blas_thread, per_network
 from .redundant import NullSpaceResolver, midrange
-from .world import World
+from ..world.world import World
 
 
 # A network has diverged when an estimate of step 7 is non-finite or beyond these bounds (learned
@@ -33,11 +33,11 @@ _A_LIMIT = 1e9
 _THETA_LIMIT = 1e6
 
 
-_KERNEL = None  # vmc.kernel once imported (it imports numba: only when a learner first steps), False if missing
+_KERNEL = None  # vmc.model.kernel once imported (it imports numba: only when a learner first steps), False if missing
 
 
 def compiled_kernel():
-    """The compiled kernel module vmc.kernel (importing numba once), or None where numba is not installed."""
+    """The compiled kernel module vmc.model.kernel (importing numba once), or None where numba is not installed."""
     global _KERNEL
     if _KERNEL is None:
         try:
@@ -141,10 +141,10 @@ class Learner:
 
     def __init__(self, config: Config = Config(), world: World | None = None, *, initial: bool = True):
         """`initial=False` skips drawing the initial state (zeros instead), for a learner whose
-        state is about to be filled in (vmc.persistence.load_learner)."""
+        state is about to be filled in (vmc.io.maps.load_learner)."""
         self.config = config
         self.world = world if world is not None else World.from_config(config)
-        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.threads)
+        one_blas_thread()  # small matrices: extra BLAS threads only cost (vmc.core.threads)
         self.K = len(config.seeds)
         self.N = config.n_nodes
         self.L = self.world.arm.n_joints
@@ -167,9 +167,9 @@ class Learner:
             self.metric = np.ones((self.K, 4))
             self.w, self.theta, self.A = np.zeros((self.K, self.N, 4)), np.zeros((self.K, self.N, self.L)), \
                 np.zeros((self.K, self.N, self.L, 4))
-        # Redundant arm (L > 3): the learned null-space corrections of vmc.redundant, if enabled.
+        # Redundant arm (L > 3): the learned null-space corrections of vmc.model.redundant, if enabled.
         self.redundancy = None
-        # Rapid learning (vmc.rapid): shorter schedules and the pose memory, if configured.
+        # Rapid learning (vmc.beyond.rapid): shorter schedules and the pose memory, if configured.
         self.rapid = None
         if config.rapid is not None:
             self.config = config.replace(schedules=config.rapid.schedules(config.schedules))
@@ -210,7 +210,7 @@ class Learner:
         w, theta, A, metric = np.empty((K, self.N, 4)), np.empty((K, self.N, self.L)), \
             np.empty((K, self.N, self.L, 4)), np.empty((K, 4))
 
-        def init_networks(ks: slice) -> None:  # each from its own generator: networks in threads (vmc.threads)
+        def init_networks(ks: slice) -> None:  # each from its own generator: networks in threads (vmc.core.threads)
             for k in range(K)[ks]:
                 rng = rngs[k]
                 # What the cameras see of the work space: the images of presented targets.
@@ -283,7 +283,7 @@ class Learner:
     def step(self, n: int = 1, kernel: bool | None = None) -> None:
         """Take `n` learning steps (trial movements) in every network.
 
-        kernel: None takes them in compiled code (vmc.kernel, the same rule) when it covers this
+        kernel: None takes them in compiled code (vmc.model.kernel, the same rule) when it covers this
         learner (`kernel_reason` is None), False always with the NumPy rule below (the reference),
         True insists on the compiled kernel (RuntimeError naming what it does not cover).
         """
@@ -315,7 +315,7 @@ class Learner:
         if os.environ.get("VMC_KERNEL", "1") == "0":
             return "VMC_KERNEL=0 is set"
         if type(self.world) is not World or self.world.sensors is not None:
-            return "only the ideal cameras of vmc.world.World are compiled"
+            return "only the ideal cameras of vmc.world.world.World are compiled"
         if self.world.arm.coupling is not None:  # the compiled chain takes one angle per joint
             return "an arm with mimic joints is not compiled"
         if compiled_kernel() is None:
@@ -377,7 +377,7 @@ class Learner:
         A_star = A_s + residual[..., None] * m_dv[:, None, :]
         theta_star, A_star, h, h_theta, h_out = self._guard(dv2, theta_s, A_s, theta_star, A_star, h, h_out)
         if self.redundancy is not None:
-            # Redundant arm: null-space corrections of θ* and A* (vmc.redundant). Networks masked
+            # Redundant arm: null-space corrections of θ* and A* (vmc.model.redundant). Networks masked
             # out by the guard get zero weight in step 8, so what this does to theirs is unused.
             theta_star, A_star = self.redundancy.adjust(s, theta_star, A_star, theta_i, v_i, theta_f, v_f)
         # (6.) The input map moves.
@@ -390,11 +390,11 @@ class Learner:
             self.redundancy.learn(h_out)
         move = Movement(x, u, s, theta_i, v_i, theta_f, v_f)
         if self.relearn is not None:
-            # Beyond the book (vmc.relearn): watch the gross misses; after a change, pass the
+            # Beyond the book (vmc.beyond.relearn): watch the gross misses; after a change, pass the
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
         if self.rapid is not None:
-            # Beyond the book (vmc.rapid): every node's θ_r learns from the moves seen near it.
+            # Beyond the book (vmc.beyond.rapid): every node's θ_r learns from the moves seen near it.
             self.rapid.after_step(self, move)
         self.t += 1
         self.last = move

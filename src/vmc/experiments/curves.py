@@ -6,7 +6,7 @@ and just after the last segment is lengthened. It returns a `Curve` of arrays (o
 evaluation, one column per seed) that writes itself as CSV and summarises itself as a table.
 
 `figure_state` collects, for one network, what Fig. 11.4-11.6 draw: w_r, where the cameras see
-the end effector at θ_r, and the Jacobian test tripods. Pictures are drawn in `vmc.plots`.
+the end effector at θ_r, and the Jacobian test tripods. Pictures are drawn in `vmc.experiments.plots`.
 Ground truth (3-D positions) is used here for evaluation and pictures only, never for learning.
 """
 
@@ -21,11 +21,12 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .checks import ExperimentError
-from .config import BOOK_LENGTH, BOX_EDGE_PAIRS, Config
-from .evaluation import positioning_error
-from .lattice import lattice_edges
-from .learner import Learner
+from ..core.checks import ExperimentError
+from ..model.config import Config
+from ..world.workspace import BOOK_LENGTH, BOX_EDGE_PAIRS
+from ..model.evaluation import positioning_error
+from ..model.lattice import lattice_edges
+from ..model.learner import Learner
 from .protocol import Driver, Plan
 
 CSV_COLUMNS = ("step", "seed", "extended", "error_gross", "error_corr1", "error_corr2")

@@ -42,13 +42,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import limits
-from .cameras import StereoPair
-from .checks import first_line as _first_line
-from .config import Config, ConfigError
-from .learner import Learner
-from .robot import ArmModel, RobotModelError
-from .world import World
+from ..core import limits
+from ..world.cameras import StereoPair
+from ..core.checks import first_line as _first_line
+from ..model.config import Config, ConfigError
+from ..model.learner import Learner
+from ..world.robot import ArmModel, RobotModelError
+from ..world.world import World
 
 FORMAT = "vmc-map"
 FORMAT_VERSION = 1
@@ -344,6 +344,15 @@ def encode(value, where: str = "value"):
     raise MapFileError(f"cannot save {where}: {type(value).__name__} values are not supported")
 
 
+# Maps written before vmc's modules moved into subpackages name their types by the old modules.
+_MOVED_MODULES = {
+    "vmc.checks": "vmc.core.checks", "vmc.limits": "vmc.core.limits", "vmc.schedules": "vmc.core.schedules",
+    "vmc.cameras": "vmc.world.cameras", "vmc.sensors": "vmc.world.sensors", "vmc.robot": "vmc.world.robot",
+    "vmc.config": "vmc.model.config", "vmc.relearn": "vmc.beyond.relearn", "vmc.rapid": "vmc.beyond.rapid",
+    "vmc.neural_gas": "vmc.beyond.neural_gas",
+}
+
+
 def decode(data):
     """The inverse of `encode`; only vmc dataclasses are built (no other code runs)."""
     import importlib
@@ -364,7 +373,11 @@ def decode(data):
         module, _, name = str(data["__dataclass__"]).partition(":")
         if not module.startswith("vmc.") or not name.isidentifier():
             raise ValueError(f"type {data['__dataclass__']!r} is not a vmc type")
-        cls = getattr(importlib.import_module(module), name, None)
+        module = _MOVED_MODULES.get(module, module)
+        try:
+            cls = getattr(importlib.import_module(module), name, None)
+        except ImportError:
+            cls = None
         if cls is None or not dataclasses.is_dataclass(cls):
             raise ValueError(f"type {data['__dataclass__']!r} does not exist in this vmc")
         return cls(**{k: decode(v) for k, v in data["fields"].items()})
@@ -660,7 +673,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     `data` (from `map_bytes`), the map is read from memory and `path` only names it in messages;
     `allow_nonfinite` accepts NaN or inf in a network not marked diverged (a copy of a learner
     that is about to find out, as the app's learner process receives it). `lazy_urdf` builds the
-    arm from the saved arrays and reads yourdfpy only if the URDF model is used (vmc.saved_arm;
+    arm from the saved arrays and reads yourdfpy only if the URDF model is used (vmc.world.saved_arm;
     for a command that only moves the arm, it saves most of a second).
     """
     path = Path(path)
@@ -681,7 +694,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     try:
         arm = None
         if lazy_urdf:
-            from .saved_arm import arm_from_saved
+            from ..world.saved_arm import arm_from_saved
 
             arm = arm_from_saved(urdf_text, header["ee_link"], {n: arrays[f"arm/{n}"] for n in _ARM_ARRAYS},
                                  _mesh_dir(header.get("urdf_source")))
@@ -727,7 +740,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         raise MapFileError(f"{path} is corrupted (its cameras are a {type(cameras).__name__})")
     world = World(arm, config.cameras, config.workspace)
     if getattr(config, "sensors", None) is not None:  # as World.from_config builds them
-        from .sensors import SensorArray
+        from ..world.sensors import SensorArray
 
         world.sensors = SensorArray.fit(config.sensors, config.cameras, config.workspace, list(config.seeds))
     try:

@@ -13,18 +13,19 @@ from typing import Sequence
 
 import numpy as np
 
-from . import limits
-from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
-from .checks import ConfigError, number
-from .schedules import SCHEDULE_NAMES, Schedule, Schedules
-from .neural_gas import GasConfig
-from .rapid import RapidConfig
-from .relearn import RelearnConfig
-from .sensors import SensorModel
+from ..core import limits
+from ..world.cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from ..core.checks import ConfigError, number
+from ..core.schedules import SCHEDULE_NAMES, Schedule, Schedules
+from ..beyond.neural_gas import GasConfig
+from ..beyond.rapid import RapidConfig
+from ..beyond.relearn import RelearnConfig
+from ..world.sensors import SensorModel
+from ..world.workspace import BOOK_LENGTH, BOX_EDGE_PAIRS, WorkSpace  # noqa: F401 (re-exported)
 
 
 def _check_sizes(shape: tuple[int, int, int], seeds: int) -> None:
-    """The lattice and the networks must fit this machine's memory (vmc.limits)."""
+    """The lattice and the networks must fit this machine's memory (vmc.core.limits)."""
     nodes = math.prod(shape)
     try:
         limits.check_lattice(nodes, f"lattice_shape {shape}")
@@ -38,67 +39,9 @@ def _within(name: str, value: float, low: float, high: float) -> None:
         raise ConfigError(f"{name} must lie in [{low:g}, {high:g}], got {value!r}")
 
 
-@dataclasses.dataclass(frozen=True)
-class WorkSpace:
-    """An axis-aligned box of targets; targets are drawn uniformly from it."""
-
-    low: tuple[float, float, float] = (0.1, -0.35, 0.0)
-    high: tuple[float, float, float] = (0.5, 0.35, 0.23)
-
-    def __post_init__(self):
-        low = np.asarray(self.low, dtype=float)
-        high = np.asarray(self.high, dtype=float)
-        if low.shape != (3,) or high.shape != (3,) or not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-            raise ConfigError(f"work space low/high must be three finite numbers each, got {self.low}, {self.high}")
-        if np.any(high <= low):
-            raise ConfigError(f"work space high {tuple(high)} must exceed low {tuple(low)} in every axis")
-        object.__setattr__(self, "low", tuple(float(x) for x in low))
-        object.__setattr__(self, "high", tuple(float(x) for x in high))
-        object.__setattr__(self, "_low", low)
-        object.__setattr__(self, "_size", high - low)
-
-    @property
-    def size(self) -> np.ndarray:
-        return self._size.copy()
-
-    @property
-    def length(self) -> float:
-        """The box's longest edge (0.7 for the book's box): "1 % of the work space" is 0.01 of it."""
-        return float(self.size.max())
-
-    def sample(self, rng: np.random.Generator, n: int | tuple = 1) -> np.ndarray:
-        shape = (n,) if isinstance(n, int) else tuple(n)
-        return self._low + rng.random(shape + (3,)) * self._size
-
-    def sample_each(self, rngs: list[np.random.Generator]) -> np.ndarray:
-        """One target per generator, (len(rngs), 3); the same numbers as `sample(rng, 1)` each."""
-        if len(rngs) == 1:
-            return self._low + rngs[0].random((1, 3)) * self._size
-        return self._low + np.stack([rng.random(3) for rng in rngs]) * self._size
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        p = np.asarray(points)
-        return np.all((p >= self.low) & (p <= self.high), axis=-1)
-
-    def corners(self) -> np.ndarray:
-        """The 8 corners (8, 3); corner i has bit k set where it is at `high` in axis k."""
-        lo, hi = np.asarray(self.low), np.asarray(self.high)
-        return np.array([[(hi if (i >> k) & 1 else lo)[k] for k in range(3)] for i in range(8)])
-
-    def edges(self) -> np.ndarray:
-        """The 12 edges (12, 2, 3), each along one axis: a clean wireframe."""
-        return self.corners()[BOX_EDGE_PAIRS]
-
-
 # The smallest size of a lattice axis, everywhere (Config, the command line, TOML): 1 makes a flat
 # lattice (7 × 12 × 1) or a chain; the neural gas keeps its N nodes as N × 1 × 1.
 LATTICE_MIN = 1
-
-# The book's box's longest edge (0.7): errors are quoted as a fraction of it, other scenes scale by it.
-BOOK_LENGTH = WorkSpace().length
-
-# Corner index pairs (12, 2) of a box's edges, corners numbered as in WorkSpace.corners.
-BOX_EDGE_PAIRS = np.array([(i, i | 1 << k) for i in range(8) for k in range(3) if not i >> k & 1])
 
 INIT_KINDS = ("workspace", "book")
 METRICS = ("balanced", "euclidean")
@@ -172,7 +115,7 @@ class Config:
     # Trust region of step 7: |θ* - θ_s| = |δ1 A_s (u - v_i)| is scaled down to at most this many
     # radians (joint-space norm); None is the book's unbounded step.
     max_theta_step: float | None = 0.5
-    # Redundant arms, more joints than the 3 task dimensions (vmc.redundant, docs/redundant.md).
+    # Redundant arms, more joints than the 3 task dimensions (vmc.model.redundant, docs/redundant.md).
     # "learned": learn a forward Jacobian B_r (4 × L) per node from the moves the arm makes, and in
     # step 7 remove the part of A* in B_s's null space N_s: A* -= null_space_gain N_s A* (the
     # minimum-norm inverse of eq. 11.21), and pull θ* to mid-range within it: θ* -= midrange_gain
@@ -187,13 +130,13 @@ class Config:
     # How much "extend the last segment" lengthens it (docs/model.md §1).
     extension: float = 0.05
     # Beyond the book (docs/beyond-the-book.md). Real cameras: one SensorModel (or None, ideal) per
-    # camera, applied inside World.look/move (vmc.sensors); None: ideal pinhole images.
+    # camera, applied inside World.look/move (vmc.world.sensors); None: ideal pinhole images.
     sensors: tuple | None = None
-    # Fast re-learning after a change noticed from the cameras (vmc.relearn); None: the book's rule.
+    # Fast re-learning after a change noticed from the cameras (vmc.beyond.relearn); None: the book's rule.
     relearn: RelearnConfig | None = None
-    # Rapid learning: shorter schedules, replayed targets, a self-model from the moves (vmc.rapid); None: the book's.
+    # Rapid learning: shorter schedules, replayed targets, a self-model from the moves (vmc.beyond.rapid); None: the book's.
     rapid: RapidConfig | None = None
-    # Input map: "lattice" (the book's Kohonen lattice) or "gas" (neural gas, vmc.neural_gas; the
+    # Input map: "lattice" (the book's Kohonen lattice) or "gas" (neural gas, vmc.beyond.neural_gas; the
     # node count is that of lattice_shape, its geometry unused); `gas` its λ schedules.
     input_map: str = "lattice"
     gas: GasConfig = GasConfig()

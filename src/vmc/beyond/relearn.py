@@ -67,7 +67,7 @@ import math
 
 import numpy as np
 
-from .checks import ConfigError, number
+from ..core.checks import ConfigError, number
 
 
 def _fail(message: str):

@@ -23,7 +23,7 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     targets = np.asarray(targets, dtype=float)
     if targets.ndim == 2:
         targets = np.broadcast_to(targets, (learner.K,) + targets.shape)
-    if corrections >= 0 and learner._world_kernel_reason() is None:  # compiled (vmc.kernel), all networks in one call
+    if corrections >= 0 and learner._world_kernel_reason() is None:  # compiled (vmc.model.kernel), all networks in one call
         return compiled_kernel().errors(learner, targets, corrections)
     world = learner.world
     ends = []  # where the end effector really was after each move, (K, M, 3) each

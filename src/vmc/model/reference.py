@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cameras import BOOK_CAMERAS
+from ..world.cameras import BOOK_CAMERAS
 from .lattice import squared_lattice_distances
 
 

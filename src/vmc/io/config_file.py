@@ -12,18 +12,18 @@ The file has up to nine tables; every key is optional and defaults to the book's
     [learning]   metric ("balanced" | "euclidean"), max_theta_step (> 0, or false: unbounded),
                  min_delta_v, seeds, input_map ("lattice" | "gas"); for redundant arms null_space
                  ("none" | "learned"), null_space_gain, midrange_gain, null_space_explore;
-                 rapid (true: vmc.rapid's shorter schedules, replayed targets, self-model)
+                 rapid (true: vmc.beyond.rapid's shorter schedules, replayed targets, self-model)
     [sensors]    camera1 / camera2 = {pixels, mode, noise_std, centroid_precision, half_width, margin}
-                 (vmc.sensors.SensorModel; a camera left out is an ideal pinhole)
+                 (vmc.world.sensors.SensorModel; a camera left out is an ideal pinhole)
     [relearn]    enabled (default true once the table is there) and any RelearnConfig field
-    [gas]        the neural gas's λ schedules (vmc.neural_gas.GasConfig), with input_map = "gas"
+    [gas]        the neural gas's λ schedules (vmc.beyond.neural_gas.GasConfig), with input_map = "gas"
 
 Every Config field can be written; `config_to_toml` writes them all.
 
 A bad value raises `ConfigError` with one line naming the file, the field and the allowed range,
 e.g. `arm.toml: scene.camera1.focal_length must be > 0, got -0.05`. `load_config` also loads the
 arm and checks the scene: the arm must reach the box, both cameras must see it, from different
-directions (`vmc.reach.check_scene`). `config_to_toml` writes a Config back in this schema.
+directions (`vmc.world.scene.check_scene`). `config_to_toml` writes a Config back in this schema.
 """
 
 from __future__ import annotations
@@ -34,15 +34,16 @@ import os
 import stat
 from pathlib import Path
 
-from . import limits
-from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
-from .config import INIT_KINDS, LATTICE_MIN, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
-from .neural_gas import GasConfig
-from .relearn import RelearnConfig
-from .schedules import SCHEDULE_NAMES
-from .sensors import SensorModel
-from .reach import auto_scene, check_init, check_scene
-from .robot import ArmModel, RobotModelError
+from ..core import limits
+from ..world.cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from ..model.config import INIT_KINDS, LATTICE_MIN, METRICS, Config, ConfigError, InitConfig, Schedule, Schedules, WorkSpace
+from ..beyond.neural_gas import GasConfig
+from ..beyond.relearn import RelearnConfig
+from ..core.schedules import SCHEDULE_NAMES
+from ..world.sensors import SensorModel
+from ..world.scene import auto_scene, check_init, check_scene
+from ..world import gallery
+from ..world.robot import ArmModel, RobotModelError
 
 try:
     import tomllib
@@ -65,7 +66,7 @@ SCHEMA = {
     "gas": {f.name for f in dataclasses.fields(GasConfig)},
 }
 SENSOR_KEYS = {f.name for f in dataclasses.fields(SensorModel)}
-# Redundant arms (vmc.redundant), when this vmc has them: learning.null_space ("none" | "learned"),
+# Redundant arms (vmc.model.redundant), when this vmc has them: learning.null_space ("none" | "learned"),
 # null_space_gain and midrange_gain in [0, 1].
 _REDUNDANT = tuple(f for f in ("null_space", "null_space_gain", "midrange_gain")
                    if f in {field.name for field in dataclasses.fields(Config)})
@@ -243,13 +244,13 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
         else:
             changes["max_theta_step"] = f.number("learning.max_theta_step", value, low=0, low_open=True)
     if "rapid" in learning:
-        from .rapid import RapidConfig
+        from ..beyond.rapid import RapidConfig
 
         changes["rapid"] = RapidConfig() if f.flag("learning.rapid", learning["rapid"]) else None
     if "min_delta_v" in learning:
         changes["min_delta_v"] = f.number("learning.min_delta_v", learning["min_delta_v"], low=0, high=1)
     if "input_map" in learning:
-        from .config import INPUT_MAPS
+        from ..model.config import INPUT_MAPS
 
         changes["input_map"] = f.text("learning.input_map", learning["input_map"], INPUT_MAPS)
     if "null_space_explore" in learning:
@@ -265,7 +266,7 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
     if sections["gas"]:
         changes["gas"] = _record(f, "gas", sections["gas"], GasConfig, SCHEMA["gas"])
     if "null_space" in learning:
-        from .config import NULL_SPACE_MODES
+        from ..model.config import NULL_SPACE_MODES
 
         changes["null_space"] = f.text("learning.null_space", learning["null_space"], NULL_SPACE_MODES)
     for key in ("null_space_gain", "midrange_gain"):
@@ -542,3 +543,14 @@ def config_to_toml(config: Config) -> str:
         lines.extend(f"{k} = {value(v)}" for k, v in table.items())
         lines.append("")
     return "\n".join(lines)
+
+
+def gallery_config(name: str, **fields):
+    """The Config of gallery arm `name` in its automatic scene (other Config fields as given)."""
+    from ..model.config import Config
+    from ..io.config_file import FLAG_NAMES, check_config, with_auto_scene
+
+    entry = gallery.robot(name)
+    config = with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
+    check_config(config, f"robot {name}", reach=False, names=FLAG_NAMES)  # the auto scene guarantees reach
+    return config

@@ -19,7 +19,7 @@ angles, the images, and which joints turn or slide (which the learner's own comm
 Image coordinates are centred and scaled (`centre`, `scale` per coordinate, from where the
 learner's first targets were seen) before they enter G, for a well-conditioned eigenproblem.
 An arm whose chain angles are not the commands themselves (mimic joints) is outside this form; its
-model simply predicts badly, and the learner, which checks every prediction (vmc.rapid), ignores it.
+model simply predicts badly, and the learner, which checks every prediction (vmc.beyond.rapid), ignores it.
 
 Shapes: K networks, L joints, F = 3^(turning joints) · 2^(sliding ones) features.
 """
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .threads import per_network
+from ..core.threads import per_network
 
 
 def n_features(prismatic: np.ndarray) -> int:
@@ -95,7 +95,7 @@ def fit(gram: np.ndarray) -> np.ndarray:
     scale = np.maximum(np.abs(gram).max(axis=(-1, -2), keepdims=True), 1e-300)
     z = np.empty((K, C, n))
 
-    def run(k: slice) -> None:  # LAPACK releases the GIL: networks in threads (vmc.threads)
+    def run(k: slice) -> None:  # LAPACK releases the GIL: networks in threads (vmc.core.threads)
         z[k] = np.linalg.eigh(gram[k] / scale[k])[1][..., :, 0]
 
     per_network(K, K >= 2, run)

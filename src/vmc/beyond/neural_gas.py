@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from .schedules import Schedule
+from ..core.schedules import Schedule
 
 
 @dataclasses.dataclass(frozen=True)

@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from .checks import ExperimentError, first_line
+from ..core.checks import ExperimentError, first_line
 
 EVENT_KINDS = ("extend", "restore", "shift", "stop")
 # The book's run (Fig. 11.7): 10 000 steps, the last segment lengthened after 7000, the error

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import limits
+from ..core import limits
 from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
-from .config import ConfigError, WorkSpace
+from ..core.checks import ConfigError
+from .workspace import WorkSpace
 from .robot import ArmModel
 
 BOOK_WORKSPACE = WorkSpace()
@@ -177,7 +178,7 @@ _CENTRE_Z = (0.115, 0.15, 0.08, 0.2, 0.25)
 
 
 def _check_joints(arm: ArmModel, samples: int) -> None:
-    """Sampling `samples` poses of the arm must fit this machine's memory (vmc.limits)."""
+    """Sampling `samples` poses of the arm must fit this machine's memory (vmc.core.limits)."""
     try:
         limits.check_joints(arm.n_joints, samples, f"arm {arm.name}")
     except limits.LimitError as exc:

@@ -3,7 +3,7 @@
 example-robot-data (an optional extra: `pip install -e '.[robots]'`) ships URDFs and meshes for
 many robots; this module names the arms among them with a sensible end-effector link each. The
 files are found where pip installed them; nothing is downloaded. A gallery robot always learns in
-its own automatic scene (`vmc.reach.auto_scene`), since the book's box does not suit it.
+its own automatic scene (`vmc.world.scene.auto_scene`), since the book's box does not suit it.
 
     robot("ur5")            -> GalleryRobot (name, URDF path, end-effector link, what it is)
     available()             -> the GalleryRobots whose files are installed
@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import os
-import time
 from pathlib import Path
 
 from .robot import RobotModelError
@@ -97,17 +96,6 @@ def available() -> list[GalleryRobot]:
     return [] if folder is None else [r for r in GALLERY if (folder / r.urdf).is_file()]
 
 
-def config_for(name: str, **fields):
-    """The Config of gallery arm `name` in its automatic scene (other Config fields as given)."""
-    from .config import Config
-    from .config_file import FLAG_NAMES, check_config, with_auto_scene
-
-    entry = robot(name)
-    config = with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
-    check_config(config, f"robot {name}", reach=False, names=FLAG_NAMES)  # the auto scene guarantees reach
-    return config
-
-
 def listing() -> str:
     """`vmc robots`: the gallery with joint counts and end-effector links (or how to install it)."""
     from .robot import ArmModel
@@ -124,24 +112,3 @@ def listing() -> str:
     lines.append(f"(from {data_dir()}; use: vmc curve --robot NAME, python -m app --robot NAME)"
                  + (f"; not in this {DISTRIBUTION}: {', '.join(missing)}" if missing else ""))
     return "\n".join(lines)
-
-
-def measure(names=None, steps: int = 6000, seeds=(0, 1), out=print) -> list[dict]:
-    """`vmc robots --measure`: each arm learns `steps` steps with `seeds` in its auto scene; the
-    positioning error after two corrections (mean over seeds, % of the work space's longest edge)."""
-    from .experiments import run_curve
-    from .robot import ArmModel
-
-    rows = []
-    out("| robot | joints | end-effector link | error after %d steps (%d seeds, auto scene) | seconds |" % (steps, len(seeds)))
-    out("|---|---|---|---|---|")
-    for entry in [robot(n) for n in names] if names else available():
-        started = time.perf_counter()
-        config = config_for(entry.name, seeds=tuple(seeds))
-        curve = run_curve(config, steps=steps, extend_at=None, eval_every=steps, eval_targets=1000)
-        error = 100 * float(curve.errors[-1, :, 2].mean()) / config.workspace.length
-        row = {"robot": entry.name, "joints": ArmModel.from_urdf(entry.path, entry.ee_link).n_joints,
-               "ee_link": entry.ee_link, "error_percent": error, "seconds": time.perf_counter() - started}
-        rows.append(row)
-        out(f"| {row['robot']} | {row['joints']} | `{row['ee_link']}` | {error:.2f} % | {row['seconds']:.1f} |")
-    return rows

@@ -1,8 +1,8 @@
 """The learning rule and the evaluation compiled with numba: the same arithmetic as the NumPy code.
 
-`Learner._step` (vmc.learner) is the readable reference of the 8-step rule; this module is its
+`Learner._step` (vmc.model.learner) is the readable reference of the 8-step rule; this module is its
 compiled twin for the common case, used by `Learner.step` when numba is installed (the `fast`
-extra) and the configuration is one it covers (`vmc.learner.Learner.kernel_reason` says why not
+extra) and the configuration is one it covers (`vmc.model.learner.Learner.kernel_reason` says why not
 otherwise): the lattice input map, ideal pinhole cameras, no fast re-learning, any serial arm, the
 learned null space of a redundant arm included. It takes many steps per call, each network in turn
 within a step (the networks are independent, so this is exactly lockstep), and agrees with the
@@ -12,7 +12,7 @@ would change a node by less than the rounding of its distance to the estimate. T
 (`position_errors`) takes the targets 32 at a time, so that the winner search and the arm's
 moves run over the block in the innermost loops (vector instructions).
 
-What is learner and what is world stays apart as in vmc.learner: `_estimates` sees the world only
+What is learner and what is world stays apart as in vmc.model.learner: `_estimates` sees the world only
 through `_move` (joint angles in, camera image out) and `_see` (a target's image); those two are
 ground truth (forward kinematics from the arm's chain arrays, the cameras' projection), compiled
 so that a step never leaves compiled code. `world_arrays` hands them the arrays of the world's
@@ -20,10 +20,10 @@ current arm and cameras.
 
 Networks are independent, so `learn_steps` and `errors` split many networks among threads (the
 compiled code releases the GIL): each thread takes some networks whole and writes only their rows,
-so the results are bit for bit those of one thread (vmc.threads.per_network; VMC_THREADS=n sets
+so the results are bit for bit those of one thread (vmc.core.threads.per_network; VMC_THREADS=n sets
 the number of threads, 1 for none, by default the cores this process may use).
 
-Importing this module imports numba (about a second); vmc.learner imports it on the first step
+Importing this module imports numba (about a second); vmc.model.learner imports it on the first step
 only. Compiled code is cached on disk (cache=True): the first run on a machine compiles it once.
 """
 
@@ -35,7 +35,7 @@ import numba
 import numpy as np
 
 from .lattice import squared_lattice_distances
-from .threads import per_network as _per_network
+from ..core.threads import per_network as _per_network
 
 _A_LIMIT = 1e9
 _THETA_LIMIT = 1e6
@@ -204,7 +204,7 @@ def _winner(w, metric, u):
 
 @_jit
 def _secant(Bs, d_theta, dv, out):
-    """out <- B* = B_s + (Δv - B_s Δθ) Δθᵀ / |Δθ|² (vmc.redundant.secant_update); B_s where unusable."""
+    """out <- B* = B_s + (Δv - B_s Δθ) Δθᵀ / |Δθ|² (vmc.model.redundant.secant_update); B_s where unusable."""
     m, L = Bs.shape
     d2 = 0.0
     for l in range(L):
@@ -228,7 +228,7 @@ def _secant(Bs, d_theta, dv, out):
 @_jit
 def _null_projector(B, row_weights, task_dim, P):
     """P (L, L) <- projector onto the L - task_dim joint directions B (m, L) moves least, its rows
-    weighted by row_weights (m,) (vmc.redundant.null_space_projector).
+    weighted by row_weights (m,) (vmc.model.redundant.null_space_projector).
 
     Those directions are B's right-singular vectors past the first task_dim: the eigenvectors of
     the L - task_dim smallest eigenvalues of (WB)ᵀ(WB), found here by cyclic Jacobi rotations
@@ -386,7 +386,7 @@ def _neighbourhood_row(schedules, t, row):
     """row (2, D) <- ε h and ε' h' of step t at squared lattice distance d = 0 .. D - 1, as
     `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0;
     0 where below _NEGLIGIBLE. The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of
-    vmc.config.Schedule (schedules (4, 3): initial, final, t_max of ε, ε', σ, σ')."""
+    vmc.model.config.Schedule (schedules (4, 3): initial, final, t_max of ε, ε', σ, σ')."""
     size = row.shape[1]
     value = np.empty(4)
     for q in range(4):
@@ -475,7 +475,7 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
 def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen,
                     diverged_at, origins, axes, sliding, tip, cams, last, last_s,
                     B, row_weights, theta0, task_dim, null_gain, midrange_gain, explore, normals, last_P):
-    """`learn` for a redundant arm with the learned null space (vmc.redundant.NullSpaceResolver):
+    """`learn` for a redundant arm with the learned null space (vmc.model.redundant.NullSpaceResolver):
     B (K, N, 4, L) the learned forward Jacobians; normals (n, K, L) the exploration's draws;
     last_P (K, L, L) gets the last step's null-space projectors."""
     n, K = targets.shape[0], targets.shape[1]
@@ -489,7 +489,7 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
-            # Null-space corrections of θ* and A* (vmc.redundant.NullSpaceResolver.adjust).
+            # Null-space corrections of θ* and A* (vmc.model.redundant.NullSpaceResolver.adjust).
             for l in range(L):
                 d_theta[l] = th_f[l] - th_i[l]
             for j in range(4):
@@ -654,11 +654,11 @@ def _moves(w, theta, A, u, winner, i0, nb, origins, axes, sliding, tip, cams, th
 @_jit
 def reach_many(w, theta, A, metric, u, corrections, origins, axes, sliding, tip, cams,
                winner, thetas, seen, ends):
-    """`vmc.learner.position` for K networks and M targets seen at u (K, M, 4), compiled.
+    """`vmc.model.learner.position` for K networks and M targets seen at u (K, M, 4), compiled.
 
     Fills winner (K, M), thetas (C + 1, K, M, L), seen (C + 1, K, M, 4) and the true end-effector
     positions ends (C + 1, K, M, 3) [ground truth, for the evaluation]. The winner is found as in
-    `vmc.learner.winners`: argmin_r |w_r|²_M - 2 u·(M w_r).
+    `vmc.model.learner.winners`: argmin_r |w_r|²_M - 2 u·(M w_r).
     """
     K, M = u.shape[0], u.shape[1]
     N, L = w.shape[1], theta.shape[2]
@@ -680,7 +680,7 @@ def reach_many(w, theta, A, metric, u, corrections, origins, axes, sliding, tip,
 @_jit
 def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sliding, tip, cams, errors):
     """errors (K, C + 1) <- mean distance end effector - target over the targets (K, M, 3) after
-    the gross move and after each correction (vmc.evaluation.positioning_error), compiled.
+    the gross move and after each correction (vmc.model.evaluation.positioning_error), compiled.
 
     The learner's side sees the targets only through `_see` and the arm only through `_move`;
     the distances are ground truth, for the evaluation.
@@ -708,7 +708,7 @@ def position_errors(w, theta, A, metric, targets, corrections, origins, axes, sl
             errors[k, c] /= M
 
 
-# --- the glue: what vmc.learner calls ---------------------------------------------------------------
+# --- the glue: what vmc.model.learner calls ---------------------------------------------------------------
 
 # Less work than this (network-steps, or network-targets for the evaluation) stays in one thread:
 # handing a part to another thread costs some tens of microseconds.
@@ -729,7 +729,7 @@ def _lattice_index(shape: tuple) -> np.ndarray:
 
 def learn_steps(learner, n: int, x: np.ndarray | None = None):
     """Take n learning steps of `learner` in compiled code; returns the last step's Movement fields
-    (vmc.learner.Movement(*fields): this module does not import vmc.learner, which imports it).
+    (vmc.model.learner.Movement(*fields): this module does not import vmc.model.learner, which imports it).
 
     x (K, 3): the one step's targets (n must be 1), else drawn from the training generators
     exactly as `WorkSpace.sample_each` draws them step by step.
@@ -780,8 +780,8 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
 
 
 def position(learner, u: np.ndarray, corrections: int, network: slice | None = None):
-    """`vmc.learner.position` for the learner's own world, compiled: ((winner, thetas, seen), true
-    ends (C + 1, K, M, 3)); the first is vmc.learner.Positioning's fields."""
+    """`vmc.model.learner.position` for the learner's own world, compiled: ((winner, thetas, seen), true
+    ends (C + 1, K, M, 3)); the first is vmc.model.learner.Positioning's fields."""
     k = slice(None) if network is None else network
     w, theta, A, metric = learner.w[k], learner.theta[k], learner.A[k], learner.metric[k]
     u = np.ascontiguousarray(u, dtype=float)
@@ -795,7 +795,7 @@ def position(learner, u: np.ndarray, corrections: int, network: slice | None = N
 
 
 def errors(learner, targets: np.ndarray, corrections: int) -> np.ndarray:
-    """`vmc.evaluation.positioning_error` for the learner's own world, compiled: (K, C + 1)."""
+    """`vmc.model.evaluation.positioning_error` for the learner's own world, compiled: (K, C + 1)."""
     targets = np.ascontiguousarray(targets, dtype=float)
     K, M = targets.shape[:2]
     out = np.empty((K, corrections + 1))

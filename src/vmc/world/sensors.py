@@ -19,7 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from .checks import ConfigError, number
+from ..core.checks import ConfigError, number
 
 SENSOR_MODES = ("center", "centroid", "exact")
 

@@ -17,8 +17,8 @@ import os
 
 import numpy as np
 
-from .config import Config
-from .learner import Learner
+from ..model.config import Config
+from ..model.learner import Learner
 from .protocol import Driver, Plan
 
 
@@ -79,7 +79,7 @@ def trace_path(learner: Learner, targets: np.ndarray, network: int = 0, correcti
         raise ValueError(f"network {network} out of range (the learner holds {learner.K})")
     u = learner.world.look(targets)
     k = slice(network, network + 1)
-    from .learner import position
+    from ..model.learner import position
 
     p = position(learner.w[k], learner.theta[k], learner.A[k], u[None], learner.world.move, corrections,
                  learner.metric[k])

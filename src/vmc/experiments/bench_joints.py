@@ -41,10 +41,10 @@ def serial_chain_urdf(n_joints: int, reach: float = 0.8) -> str:
 def measure_joints(quick: bool = False, counts=JOINT_COUNTS) -> list[dict]:
     """Per joint count: seconds per learning step (1 network) and per World.move of one pose."""
     from .bench import _best, _steps
-    from .config import Config
-    from .learner import Learner
-    from .reach import auto_scene
-    from .robot import ArmModel
+    from ..model.config import Config
+    from ..model.learner import Learner
+    from ..world.scene import auto_scene
+    from ..world.robot import ArmModel
 
     steps, repeats = (30, 1) if quick else (300, 3)
     rows = []

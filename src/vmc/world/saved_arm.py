@@ -1,6 +1,6 @@
 """The arm of a saved map, read without yourdfpy: for commands that only move it (`vmc reach`).
 
-A map stores the arm's chain arrays (vmc.persistence) and its URDF text. Loading yourdfpy (and
+A map stores the arm's chain arrays (vmc.io.maps) and its URDF text. Loading yourdfpy (and
 trimesh, scipy with it) to read that text takes most of a second; the names the arm model needs
 besides the arrays (robot, joints, root link) come out of the text with the standard library's
 XML parser, checked strictly against the arrays. The yourdfpy model is built only when something
@@ -85,7 +85,7 @@ def chain_names(text: str, ee_link: str) -> tuple[str, tuple[str, ...], str]:
 def arm_from_saved(text: str, ee_link: str, arrays: dict[str, np.ndarray], mesh_dir: str = "") -> ArmModel | None:
     """The ArmModel of a map: its chain arrays (origins, axes, prismatic, tip, lower, upper) and
     the names from its URDF text; the yourdfpy model loads only when used. None for a URDF with
-    mimic joints, whose coupling only the full reader (vmc.robot) works out."""
+    mimic joints, whose coupling only the full reader (vmc.world.robot) works out."""
     if any(joint.find("mimic") is not None for joint in _joints(text)):
         return None
     name, joints, root = chain_names(text, ee_link)

@@ -6,8 +6,8 @@ of a few repeats (the least disturbed). In-process figures are CPU seconds of th
 machine, and it does not count the time a shared machine gives to other processes); the start-up
 of `vmc reach --map` is the wall time of a whole process, beside `python -c "import numpy"`.
 These figures take one thread (VMC_THREADS=1); the figures for networks split among threads
-(vmc.kernel) are wall seconds, beside one network's wall seconds.
-References: `vmc.reference.PlainLearner` (a straightforward NumPy implementation of the same rule),
+(vmc.model.kernel) are wall seconds, beside one network's wall seconds.
+References: `vmc.model.reference.PlainLearner` (a straightforward NumPy implementation of the same rule),
 the library's own NumPy rule (`Learner.step(kernel=False)`), the 3-joint arm, one network.
 """
 
@@ -23,12 +23,12 @@ from typing import Callable
 
 import numpy as np
 
-from .config import Config
-from .evaluation import positioning_error
-from .experiments import run_curve
-from .learner import Learner
-from .reference import PlainLearner
-from .threads import threads
+from ..model.config import Config
+from ..model.evaluation import positioning_error
+from .curves import run_curve
+from ..model.learner import Learner
+from ..model.reference import PlainLearner
+from ..core.threads import threads
 
 _clock = time.process_time
 _wall = time.perf_counter
@@ -69,7 +69,7 @@ def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = _
 
 
 class _NumpyRule(Learner):
-    """The library's learner taking the NumPy rule (the readable reference of vmc.kernel)."""
+    """The library's learner taking the NumPy rule (the readable reference of vmc.model.kernel)."""
 
     def step(self, n: int = 1, kernel: bool | None = None) -> None:
         super().step(n, kernel=False)
@@ -202,13 +202,13 @@ def _measure(quick: bool, compile_time: bool) -> dict[str, float]:
 
 def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
     """`vmc reach --map` as a whole process, beside `python -c "import numpy"` and the same reach
-    reading the map's URDF with yourdfpy (what it did before vmc.saved_arm)."""
-    from .persistence import save_learner
+    reading the map's URDF with yourdfpy (what it did before vmc.world.saved_arm)."""
+    from ..io.maps import save_learner
 
     with tempfile.TemporaryDirectory() as folder:
         path = str(save_learner(learner, os.path.join(folder, "map.npz")))
         reach = ["-m", "vmc.cli", "reach", "--map", path, "0.3", "0", "0.1"]
-        full = ["-c", "import sys; from vmc.persistence import load_learner; "
+        full = ["-c", "import sys; from vmc.io.maps import load_learner; "
                       "load_learner(sys.argv[1]).reach((0.3, 0, 0.1), corrections=2)", path]
         count = 1 if quick else 3
         return {"reach_process": _process(reach, count), "numpy_process": _process(["-c", "import numpy"], count),
@@ -218,9 +218,9 @@ def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
 def _compile_times() -> dict[str, float]:
     """First learning step of a fresh process with an empty numba cache (compiling) and with the
     cache filled by it (loading), 3- and 5-joint arms: wall seconds, numba's import included."""
-    code = ("import time, sys; t = time.perf_counter(); from vmc.config import Config; from vmc.learner import Learner; "
+    code = ("import time, sys; t = time.perf_counter(); from vmc.model.config import Config; from vmc.model.learner import Learner; "
             "a = Learner(Config()); b = Learner(Config(arm='arm5')); t0 = time.perf_counter(); a.step(1); "
-            "from vmc.evaluation import positioning_error; positioning_error(a, 10); t1 = time.perf_counter(); "
+            "from vmc.model.evaluation import positioning_error; positioning_error(a, 10); t1 = time.perf_counter(); "
             "b.step(1); print(t1 - t0, time.perf_counter() - t1)")
     out = {}
     with tempfile.TemporaryDirectory() as cache:
@@ -245,7 +245,7 @@ def report(r: dict[str, float]) -> str:
         "| figure | library | reference (same process) | library / reference | goal |",
         "|---|---|---|---|---|",
         row("learning step, 1 network (µs per step)", r["step_1"], us, r["step_plain"],
-            "plain NumPy reference (vmc.reference)", "≤ 0.3×"),
+            "plain NumPy reference (vmc.model.reference)", "≤ 0.3×"),
         row("  the same, one step per call (µs)", r["step_1_each"], us, r["step_plain"], "plain NumPy"),
         row("  the library's NumPy rule (µs)", r["step_1_numpy"], us, r["step_plain"], "plain NumPy"),
         row("learning step, 8 networks in lockstep (µs)", r["step_8"], us, r["step_1"], "1 network"),

@@ -20,7 +20,7 @@ shown 17 targets a step, so the nodes cover the work space sooner (what limits t
 poses and Jacobians are right: the gross move's error grows with |u − w_s|²). Only where there is a
 self-model (by default): without one the input map runs ahead of what the poses can follow.
 
-**A self-model** (vmc.self_model). Every move is an exact example (θ_j, v_j) of the camera-space
+**A self-model** (vmc.beyond.self_model). Every move is an exact example (θ_j, v_j) of the camera-space
 forward map v = f(θ), whose form (not its numbers) follows from a serial chain seen by pinhole
 cameras; its coefficients are fitted from all the moves made (a decaying Gram matrix, `model_decay`
 0.995 per step). Before each move enters the fit, the model predicts where the cameras will see it:
@@ -29,7 +29,7 @@ own (|u − v_i|: where it meant to go against where it went), the network trust
 node r moves its pose one Gauss-Newton step towards what its w_r shows,
 θ_r += J⁺ (w_r − f(θ_r)) (at most `model_step` rad), and its map onto the model's inverse
 Jacobian, A_r += J⁺ (I − J A_r), J = ∂f/∂θ at θ_r and J⁺ its pseudo-inverse in the learner's
-camera metric (for a redundant arm this keeps A_r's null-space part: vmc.redundant's choices
+camera metric (for a redundant arm this keeps A_r's null-space part: vmc.model.redundant's choices
 stand). The book's rule still runs underneath, unchanged. For `model_fast_steps` (1000) steps after
 the start or an alarm the model is refitted and used every step, then every `model_every` (10).
 A chain with more than `model_max_features` (250) features (3 per turning joint, multiplied: a
@@ -54,7 +54,7 @@ with c = `prior`. The kernel's radius ρ is `radius` node spacings, but no more 
 times the median gross miss |u - v_i| of the last 50 steps (once the book's Newton step θ* reaches
 closer than the remembered moves lie, they would only blur it). λ = `decay` (0.98).
 
-With fast re-learning (vmc.relearn) on, the memory, the self-model and the replayed targets of a
+With fast re-learning (vmc.beyond.relearn) on, the memory, the self-model and the replayed targets of a
 network are emptied at its alarm: after a change of the arm or the cameras, old moves teach the
 wrong poses. Each step makes the book's two movements and no more: everything here only re-reads
 them. The cost is NumPy work per step (the compiled kernel of the book's step leaves rapid
@@ -69,7 +69,7 @@ import dataclasses
 
 import numpy as np
 
-from .checks import ConfigError, number
+from ..core.checks import ConfigError, number
 from .relearn import node_spacing
 from .self_model import features, fit, gram_update, inverse, n_features, predict
 
@@ -79,7 +79,7 @@ class KneeSchedule:
     """x(t) = x_i (x_f / x_i)^p(t) with a head start: p(t) = max(t / t_max, knee_progress ·
     min(t / knee_t, 1)). p rises to `knee_progress` by `knee_t` steps, holds there until the book's
     own progress t / t_max catches up, and is the book's from then on (held at 1 past t_max).
-    Used like `vmc.config.Schedule` (the same fields initial, final, t_max, name; callable on t)."""
+    Used like `vmc.model.config.Schedule` (the same fields initial, final, t_max, name; callable on t)."""
 
     initial: float
     final: float
@@ -145,7 +145,7 @@ class RapidConfig:
     replay_buffer: int = 1000
 
     def __post_init__(self):
-        # name: the checks of vmc.checks.number; None may stand for the optional ones.
+        # name: the checks of vmc.core.checks.number; None may stand for the optional ones.
         checks = {"input_knee": dict(positive=True), "output_knee": dict(positive=True),
                   "input_progress": dict(positive=True, maximum=1), "output_progress": dict(positive=True, maximum=1),
                   "decay": dict(positive=True, maximum=1), "radius": dict(positive=True),
@@ -202,7 +202,7 @@ class PoseMemory:
         self.spacing = np.zeros(K)
         self.misses = np.full((K, _MISSES), np.nan)  # the last gross misses |u - v_i|, a ring per network
         self.cleared: list[tuple[int, int]] = []
-        # The self-model (vmc.self_model), made at the first step: its Gram matrices (K, 2, 3F, 3F),
+        # The self-model (vmc.beyond.self_model), made at the first step: its Gram matrices (K, 2, 3F, 3F),
         # coefficients (K, 2, 3, F), image normalisation (K, 4) each, and its recent prediction errors.
         self.gram = self.model = self.centre = self.scale = None
         self.model_errors = np.full((K, _MISSES), np.nan)
@@ -311,7 +311,7 @@ class PoseMemory:
         learner.theta += np.where(active[:, None, None], pull * (pose - learner.theta), 0.0)
 
     def _model_step(self, learner, move, fired) -> None:
-        """The self-model (vmc.self_model): check its prediction of this step's gross move, add both
+        """The self-model (vmc.beyond.self_model): check its prediction of this step's gross move, add both
         moves to its Gram matrices, refit, and where it predicts better than the network reaches,
         move every node's θ_r one Gauss-Newton step towards w_r and its A_r onto the model's
         inverse Jacobian (a correction A_r += J⁺ (I - J A_r) that keeps A_r's null-space part)."""

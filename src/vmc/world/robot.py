@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import first_line as _first_line
+from ..core.checks import first_line as _first_line
 
-ROBOTS_DIR = Path(os.environ.get("VMC_ROBOTS_DIR", Path(__file__).resolve().parents[2] / "robots"))
+ROBOTS_DIR = Path(os.environ.get("VMC_ROBOTS_DIR", Path(__file__).resolve().parents[3] / "robots"))
 DEFAULT_EE_LINK = "end_effector"
 
 _MOVABLE = ("revolute", "continuous", "prismatic")

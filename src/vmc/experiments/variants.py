@@ -21,15 +21,15 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .config import Config, ConfigError
-from .evaluation import positioning_error
-from .checks import ExperimentError
-from .experiments import Curve
-from .learner import Learner
+from ..model.config import Config, ConfigError
+from ..model.evaluation import positioning_error
+from ..core.checks import ExperimentError
+from .curves import Curve
+from ..model.learner import Learner
 from .protocol import Driver, Event, Plan
-from .rapid import RapidConfig
-from .relearn import RelearnConfig
-from .sensors import parse_sensor
+from ..beyond.rapid import RapidConfig
+from ..beyond.relearn import RelearnConfig
+from ..world.sensors import parse_sensor
 
 CHANGE_KINDS = ("extend", "shift", "none")
 # Node counts the lattice can take without a shape given (shape axes ordered like the box's x, y, z).
@@ -40,7 +40,7 @@ NODE_SHAPES = {336: (7, 12, 4), 168: (6, 7, 4), 100: (5, 5, 4), 50: (5, 5, 2), 2
 class Change:
     """A sudden change of the world after `at` steps: "extend" the last segment by `extension`, or
     "shift" camera `camera` (1 or 2) by `shift` = (dx, dy, dz, yaw_deg, pitch_deg); "none" for none.
-    The change itself is a `vmc.protocol.Event` (`event`)."""
+    The change itself is a `vmc.experiments.protocol.Event` (`event`)."""
 
     kind: str = "extend"
     at: int = 7000

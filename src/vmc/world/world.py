@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .cameras import StereoPair
-from .config import Config, WorkSpace
+from .workspace import WorkSpace
 from .robot import ArmModel
 
 
@@ -33,12 +33,13 @@ class World:
         self.cameras = cameras
         self.base_cameras = cameras
         self.workspace = workspace
-        # vmc.sensors.SensorArray or None (ideal pinhole images): what the cameras report.
+        # vmc.world.sensors.SensorArray or None (ideal pinhole images): what the cameras report.
         self.sensors = sensors
         self._fused_key, self._fused = None, None
 
     @classmethod
-    def from_config(cls, config: Config) -> "World":
+    def from_config(cls, config) -> "World":
+        """The world a `vmc.model.Config` describes (its arm, cameras, work space and sensors)."""
         sensors = None
         if getattr(config, "sensors", None) is not None:
             from .sensors import SensorArray

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .experiments import BOOK_VALUES, Curve, FigureState
+from .curves import BOOK_VALUES, Curve, FigureState
 
 CAMERAS = ("camera 1 (in front of the robot)", "camera 2 (on the robot's left)")
 AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")  # test moves along the box's x, y, z edges

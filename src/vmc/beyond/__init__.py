@@ -1,0 +1,17 @@
+"""Beyond the book: optional parts the learner composes (docs/beyond-the-book.md).
+
+Holds `relearn` (a sudden change noticed from the cameras alone, and fast re-learning after it),
+`rapid` (rapid learning: schedules' head start, replays, the pose memory), `self_model` (the
+camera-space forward map fitted from the arm's own moves, for rapid learning) and `neural_gas`
+(the neural-gas input map instead of the Kohonen lattice). Each is configured by a frozen
+dataclass that `vmc.model.Config` holds, and each is handed what it needs by the learner: none
+knows the learner.
+
+May import: vmc.core and vmc.world.
+"""
+
+from .neural_gas import GasConfig
+from .rapid import RapidConfig
+from .relearn import RelearnConfig
+
+__all__ = ["GasConfig", "RapidConfig", "RelearnConfig"]

@@ -1,0 +1,15 @@
+"""Experiments: training runs with a protocol, and what they measure and draw.
+
+Holds `protocol` (the one training driver: a plan of steps, evaluations and changes of the world,
+used by every command and the app), `curves` (the learning curve of Fig. 11.7 and the states the
+book's figures show), `variants` (several variants side by side through a change), `paths` (the
+diagonal path test of Fig. 11.10), `plots` (the pictures; matplotlib imported where it is used),
+`gallery` (how the gallery's arms learn) and `bench`, `bench_joints` (`vmc bench`).
+
+May import: every other layer (vmc.core, vmc.world, vmc.beyond, vmc.model, vmc.io).
+"""
+
+from .curves import Curve, run_curve
+from .protocol import Driver, Event, Plan
+
+__all__ = ["Curve", "Driver", "Event", "Plan", "run_curve"]

@@ -1,0 +1,20 @@
+"""The world the learner acts in: the arm, the cameras, the work space. Ground truth.
+
+Holds `robot` (a serial chain read from URDF, batched forward kinematics, the lengthened last
+segment), `meshes` (a URDF's meshes and the visual model the app draws), `saved_arm` (a saved
+map's arm without yourdfpy), `gallery` (well-known arms by name), `cameras` (pinhole cameras and
+the stereo pair), `sensors` (what a real camera reports: pixels, centroids, noise), `workspace`
+(the box of targets), `world` (the `World` the learner acts in: it only ever calls `look` and
+`move`) and `scene` (checks that an arm, a box and two cameras fit together; the automatic scene).
+
+Nothing here learns: positions in 3-D, segment lengths and camera poses serve evaluation, tests
+and pictures. May import: vmc.core.
+"""
+
+from .cameras import BOOK_CAMERAS, PinholeCamera, StereoPair
+from .robot import ArmModel, RobotModelError, robot_path
+from .workspace import BOOK_LENGTH, WorkSpace
+from .world import World
+
+__all__ = ["ArmModel", "BOOK_CAMERAS", "BOOK_LENGTH", "PinholeCamera", "RobotModelError", "StereoPair",
+           "WorkSpace", "World", "robot_path"]
