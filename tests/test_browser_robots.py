@@ -20,7 +20,7 @@ from app import App
 from helpers import wait_until
 from test_browser import browser, shown_step  # noqa: F401 (the browser fixture)
 from vmc.world.gallery import available
-from vmc.world.robot import TOOL_LINK_SUFFIX
+from vmc.world.urdf import TOOL_LINK_SUFFIX
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow,
               pytest.mark.skipif(not available(), reason="example-robot-data (the robots extra) is not installed")]

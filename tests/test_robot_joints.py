@@ -15,7 +15,8 @@ from vmc.experiments.bench_joints import serial_chain_urdf
 from vmc.world.cameras import BOOK_CAMERAS
 from vmc.world.workspace import WorkSpace
 from vmc.world.meshes import mesh_candidates, resolve_mesh, visual_model
-from vmc.world.robot import TOOL_LINK_SUFFIX, ArmModel
+from vmc.world.robot import ArmModel
+from vmc.world.urdf import TOOL_LINK_SUFFIX
 from vmc.world.world import World
 
 LIMIT = '<limit lower="-2" upper="2" effort="1" velocity="1"/>'

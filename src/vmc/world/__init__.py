@@ -1,7 +1,7 @@
 """The world the learner acts in: the arm, the cameras, the work space. Ground truth.
 
-Holds `robot` (a serial chain read from URDF, batched forward kinematics, the lengthened last
-segment), `meshes` (a URDF's meshes and the visual model the app draws), `saved_arm` (a saved
+Holds `urdf` (a URDF found, checked and read into a chain; rewritten when lengthened), `robot`
+(the arm as arrays: batched forward kinematics, the lengthened last segment), `meshes` (a URDF's meshes and the visual model the app draws), `saved_arm` (a saved
 map's arm without yourdfpy), `gallery` (well-known arms by name), `cameras` (pinhole cameras and
 the stereo pair), `sensors` (what a real camera reports: pixels, centroids, noise), `workspace`
 (the box of targets), `world` (the `World` the learner acts in: it only ever calls `look` and

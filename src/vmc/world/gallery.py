@@ -16,7 +16,7 @@ import importlib.metadata
 import os
 from pathlib import Path
 
-from .robot import RobotModelError
+from .urdf import RobotModelError
 
 DISTRIBUTION = "example-robot-data"
 INSTALL_HINT = "pip install -e '.[robots]' (or pip install example-robot-data)"

@@ -26,7 +26,9 @@ from pathlib import Path
 import numpy as np
 import yourdfpy
 
-from .robot import ArmModel, RobotModelError, _first_line
+from ..core.checks import first_line as _first_line
+from .robot import ArmModel
+from .urdf import RobotModelError
 
 PACKAGE_PATH_ENV = "VMC_PACKAGE_PATH"
 ROS_PACKAGE_PATH_ENV = "ROS_PACKAGE_PATH"

@@ -14,7 +14,9 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
-from .robot import _MOVABLE, ArmModel, RobotModelError, _first_line
+from ..core.checks import first_line as _first_line
+from .robot import ArmModel
+from .urdf import _MOVABLE, RobotModelError
 
 
 class LazyURDF:
