@@ -102,3 +102,15 @@ def test_the_library_never_imports_the_app_or_viser():
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
                 for name in names:
                     assert not name.split(".")[0] in ("viser", "app"), f"{path.name} imports {name}"
+
+
+CLASS_LINES_MAX = 300
+
+
+def test_no_class_is_over_300_lines():
+    """Rooms of a livable size: a class longer than this is doing more than one thing."""
+    for path in _modules():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                lines = node.end_lineno - node.lineno + 1
+                assert lines <= CLASS_LINES_MAX, f"{path.relative_to(SRC)}: class {node.name} has {lines} lines"

@@ -124,17 +124,19 @@ def test_guard_and_divergence_agree():
 @pytest.mark.parametrize("arm, K", [("arm3", 5), ("arm5", 3)])
 def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, arm, K):
     """VMC_THREADS=3 splits K networks into parts (uneven for 5), each learning in its own thread;
-    states, counters, the last movement and the evaluation are those of one thread exactly."""
-    import threading
+    states, counters, the last movement and the evaluation are those of one thread exactly.
 
+    What is asserted of the split is the work itself (which parts were learned, adding up to every
+    network each time), never which or how many pool threads happened to run them."""
     import vmc.model.kernel as kernel
 
-    seen = set()
+    calls = {"1": [], "3": []}
+    phase = ["1"]
     original = kernel.learn_redundant if arm == "arm5" else kernel.learn
-    monkeypatch.setattr(kernel, original.__name__,
-                        lambda *a: (seen.add((threading.current_thread().name, a[0].shape[0])), original(*a))[1])
+    monkeypatch.setattr(kernel, original.__name__, lambda *a: (calls[phase[0]].append(a[0].shape[0]), original(*a))[1])
     learners, errors = [], []
     for threads in ("1", "3"):
+        phase[0] = threads
         monkeypatch.setenv("VMC_THREADS", threads)
         learner = Learner(Config(arm=arm, seeds=tuple(range(K)), lattice_shape=SMALL))
         learner.step(150)
@@ -143,8 +145,9 @@ def test_networks_split_among_threads_learn_bit_for_bit_as_in_one(monkeypatch, a
         learners.append(learner)
         errors.append(positioning_error(learner, 1000, corrections=2))
     a, b = learners
-    parts = {2, 1} if K == 5 else {1}  # 5 networks in 3 parts: 2, 1 and 2; 3 in 1, 1 and 1
-    assert len({name for name, _ in seen}) == 3 and {k for _, k in seen} == {K} | parts
+    parts = [1, 2, 2] if K == 5 else [1, 1, 1]  # 5 networks in 3 parts: 2, 1 and 2; 3 in 1, 1 and 1
+    assert calls["1"] and set(calls["1"]) == {K}  # one thread: every network in one call
+    assert sorted(calls["3"]) == sorted(parts * len(calls["1"]))  # three: each call's networks in 3 parts
     for name in ("w", "theta", "A", "guard_count", "unseen_count", "diverged_at"):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     assert a.diverged_at[1] == 150 and (a.diverged_at < 0).sum() == K - 1

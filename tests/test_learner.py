@@ -231,13 +231,13 @@ def test_initial_poses_tested_in_blocks_are_those_tested_all_at_once(monkeypatch
     batch at once in one thread gives."""
     import dataclasses
 
-    import vmc.model.learner as learner_module
+    import vmc.model.initial as initial_module
 
     config = Config(arm=arm, seeds=(0, 1, 2))
     config = dataclasses.replace(config, init=dataclasses.replace(config.init, kind=kind))
     monkeypatch.setenv("VMC_THREADS", "3")
     blocks = Learner(config)
-    monkeypatch.setattr(learner_module, "_POSE_BLOCK", 1 << 20)  # one block: the whole batch, all targets
+    monkeypatch.setattr(initial_module, "_POSE_BLOCK", 1 << 20)  # one block: the whole batch, all targets
     monkeypatch.setenv("VMC_THREADS", "1")
     whole = Learner(config)
     for name in ("w", "theta", "A", "metric"):

@@ -34,11 +34,9 @@ import functools
 import numba
 import numpy as np
 
-from .lattice import squared_lattice_distances
 from ..core.threads import per_network as _per_network
-
-_A_LIMIT = 1e9
-_THETA_LIMIT = 1e6
+from .guards import A_LIMIT as _A_LIMIT, THETA_LIMIT as _THETA_LIMIT  # the NumPy rule's bounds (globals: compiled in)
+from .lattice import squared_lattice_distances
 
 # error_model="numpy": IEEE division (inf, NaN) as in NumPy, no Python exception checks (smaller, faster code).
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -17,20 +17,16 @@ import os
 
 import numpy as np
 
-from .config import Config, ConfigError
+from .config import Config
+from .guards import guard, guarded_dv2, trust_region
+from .initial import initial_state
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from ..beyond.neural_gas import NeuralGas
 from ..beyond.rapid import PoseMemory
 from ..beyond.relearn import ReLearner
-from ..core.threads import one_blas_thread, per_network
+from ..core.threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
 from ..world.world import World
-
-
-# A network has diverged when an estimate of step 7 is non-finite or beyond these bounds (learned
-# A entries are ~10², joint angles a few radians).
-_A_LIMIT = 1e9
-_THETA_LIMIT = 1e6
 
 
 _KERNEL = None  # vmc.model.kernel once imported (it imports numba: only when a learner first steps), False if missing
@@ -89,7 +85,6 @@ class Positioning:
 
 
 _SCORE_BLOCK = 1 << 24  # scores (8 bytes each) per block in `winners`: 128 MB
-_POSE_BLOCK = 256  # random poses per block in `_sample_poses`
 
 
 def winners(w: np.ndarray, u: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
@@ -162,7 +157,7 @@ class Learner:
         self.diverged_at = np.full(self.K, -1, dtype=np.int64)  # step of divergence, -1 if none
         self.last: Movement | None = None
         if initial:
-            self.w, self.theta, self.A = self._initial_state(init_rngs)
+            self.w, self.theta, self.A, self.metric = initial_state(config, self.world, init_rngs)
         else:
             self.metric = np.ones((self.K, 4))
             self.w, self.theta, self.A = np.zeros((self.K, self.N, 4)), np.zeros((self.K, self.N, self.L)), \
@@ -183,100 +178,6 @@ class Learner:
                 self.metric, config.null_space_gain, config.midrange_gain, config.null_space_explore,
                 self.world.move, [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
                                   for seed in config.seeds])
-
-    # --- initial state ----------------------------------------------------------------------
-
-    def image_box(self, u_targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bounding box in camera space (4,) of where presented targets were seen."""
-        return np.nanmin(u_targets, axis=0), np.nanmax(u_targets, axis=0)
-
-    def _initial_state(self, rngs):
-        init = self.config.init
-        arm = self.world.arm
-        low = np.where(np.isfinite(arm.lower), arm.lower, -np.pi)
-        high = np.where(np.isfinite(arm.upper), arm.upper, np.pi)
-        if init.theta_low is not None:
-            low = np.asarray(init.theta_low, dtype=float)
-        if init.theta_high is not None:
-            high = np.asarray(init.theta_high, dtype=float)
-        if low.shape != (self.L,) or high.shape != (self.L,) or np.any(high < low):
-            raise ConfigError(f"init theta_low/theta_high must be {self.L} values with low <= high")
-        if init.theta_low is None and init.theta_high is None and not arm.prismatic[0]:
-            # "θ_r random, such that the end effector is in front of the robot": the base joint
-            # faces the work space's half. With a one-way elbow this puts every node on one branch
-            # (turned round by π, a bent-back arm reaches the same points on the other branch).
-            low[0], high[0] = max(low[0], -np.pi / 2), min(high[0], np.pi / 2)
-        K = len(rngs)
-        w, theta, A, metric = np.empty((K, self.N, 4)), np.empty((K, self.N, self.L)), \
-            np.empty((K, self.N, self.L, 4)), np.empty((K, 4))
-
-        def init_networks(ks: slice) -> None:  # each from its own generator: networks in threads (vmc.core.threads)
-            for k in range(K)[ks]:
-                rng = rngs[k]
-                # What the cameras see of the work space: the images of presented targets.
-                seen_targets = self.world.look(self.config.workspace.sample(rng, 2000))
-                metric[k] = self._metric(seen_targets)
-                box_lo, box_hi = self.image_box(seen_targets)
-                w[k] = box_lo + rng.random((self.N, 4)) * (box_hi - box_lo)
-                theta[k] = self._sample_poses(rng, low, high, seen_targets, init.kind)
-                A[k] = rng.uniform(-init.a_scale, init.a_scale, (self.N, self.L, 4))
-
-        per_network(K, K >= 2, init_networks)
-        self.metric = metric
-        return w, theta, A
-
-    def _metric(self, seen_targets: np.ndarray) -> np.ndarray:
-        """Diagonal camera-space metric (4,): ones, or each camera weighted by 1/spread² ("balanced").
-
-        The spread is the RMS standard deviation of the presented targets' image coordinates in
-        that camera, relative to camera 1, so camera 1 keeps weight 1 and distances stay in its units.
-        """
-        if self.config.metric == "euclidean":
-            return np.ones(4)
-        spread = np.sqrt(np.nanvar(seen_targets, axis=0).reshape(2, 2).mean(-1))
-        return np.repeat((spread[0] / spread) ** 2, 2)
-
-    def _sample_poses(self, rng, low, high, seen_targets, kind, batch=4096, tries=400):
-        """Random poses within [low, high] that the cameras accept.
-
-        "workspace": the end effector is seen where targets are seen: its image lies within the
-        typical target spacing of some presented target's image (two views pin down a 3-D point,
-        so this means "inside the work space" without knowing where the cameras are).
-        "book": the end effector is seen by both cameras at all.
-        """
-        targets = seen_targets[np.all(np.isfinite(seen_targets), axis=-1)]
-        t2 = (targets * targets).sum(-1)
-        if kind == "workspace":
-            # Nearest-neighbour distances among the target images set the acceptance radius.
-            nearest = np.empty(len(targets))
-            for start in range(0, len(targets), _POSE_BLOCK):  # a block of rows at a time: in cache
-                rows = slice(start, start + _POSE_BLOCK)
-                d2 = t2[rows, None] - 2 * targets[rows] @ targets.T + t2[None, :]
-                d2[np.arange(len(d2)), np.arange(start, start + len(d2))] = np.inf
-                nearest[rows] = d2.min(axis=1)
-            radius2 = np.quantile(nearest, 0.9)
-        found, count = [], 0
-        for _ in range(tries):
-            poses = low + rng.random((batch, self.L)) * (high - low)
-            # Tested a block at a time, up to the block that completes the N: the distances to
-            # all target images cost most of a learner's construction (a row's test does not
-            # depend on the others, and the generator has drawn the whole batch all the same).
-            for start in range(0, batch, _POSE_BLOCK):
-                th = poses[start:start + _POSE_BLOCK]
-                v = self.world.move(th)
-                ok = np.all(np.isfinite(v), axis=-1)
-                if kind == "workspace":
-                    vv = np.where(ok[:, None], v, 0.0)
-                    near = ((vv * vv).sum(-1)[:, None] - 2 * vv @ targets.T + t2[None, :]).min(axis=1)
-                    ok &= near <= radius2
-                found.append(th[ok])
-                count += int(ok.sum())
-                if count >= self.N:
-                    return np.concatenate(found)[: self.N]
-        raise ConfigError(
-            f"init: in {tries * batch} random poses the cameras saw the end effector inside the work "
-            f"space only {count} times (need {self.N}); can the arm reach the work space?"
-        )
 
     # --- the learning rule (docs/model.md §3) -----------------------------------------------------
 
@@ -372,10 +273,11 @@ class Learner:
         dv = v_f - v_i
         m_dv = dv * m
         dv2 = (m_dv * dv).sum(-1)
-        theta_star = theta_s + self._bounded(d_theta)  # δ1 A_s (u - v_i) within the trust region
-        residual = (A_s @ (u - v_f)[..., None])[..., 0] / self._guarded_dv2(dv2)[:, None]  # δ2 A_s (u - v_f)
+        theta_star = theta_s + trust_region(d_theta, self.config.max_theta_step)  # δ1 A_s (u - v_i), bounded
+        residual = (A_s @ (u - v_f)[..., None])[..., 0] / guarded_dv2(dv2, self.config.min_delta_v)[:, None]  # δ2 A_s (u - v_f)
         A_star = A_s + residual[..., None] * m_dv[:, None, :]
-        theta_star, A_star, h, h_theta, h_out = self._guard(dv2, theta_s, A_s, theta_star, A_star, h, h_out)
+        # The guards (vmc.model.guards): what the cameras could not teach, or what diverged, stays out.
+        theta_star, A_star, h, h_theta, h_out = guard(self, dv2, theta_s, A_s, theta_star, A_star, h, h_out)
         if self.redundancy is not None:
             # Redundant arm: null-space corrections of θ* and A* (vmc.model.redundant). Networks masked
             # out by the guard get zero weight in step 8, so what this does to theirs is unused.
@@ -398,50 +300,6 @@ class Learner:
             self.rapid.after_step(self, move)
         self.t += 1
         self.last = move
-
-    # --- the guards of step 7 -------------------------------------------------------------------
-
-    @property
-    def _dv2_floor(self) -> float:
-        return max(self.config.min_delta_v ** 2, 1e-300)
-
-    def _guarded_dv2(self, dv2: np.ndarray) -> np.ndarray:
-        """|Δv|² (K,) for δ2, with 1 where it fails the guard (that A update is dropped by `_guard`)."""
-        if dv2.min() >= self._dv2_floor:  # the common case (a NaN fails the test too)
-            return dv2
-        return np.where(self._delta_v_ok(dv2), dv2, 1.0)
-
-    def _delta_v_ok(self, dv2: np.ndarray) -> np.ndarray:
-        """(K,) True where |Δv| is large enough for δ2 = 1/|Δv|²; False also where unseen (NaN)."""
-        return (dv2 >= self.config.min_delta_v ** 2) & (dv2 > 0)
-
-    def _guard(self, dv2, theta_s, A_s, theta_star, A_star, h, h_out):
-        """Keep out of steps 6 and 8 what the cameras cannot teach or what diverged.
-
-        dv2 (K,) |Δv|²; theta_s, theta_star (K, L); A_s, A_star (K, L, 4); h, h_out (K, N) the
-        neighbourhoods of steps 6 and 8. Returns θ*, A*, h, h_θ, h_A: where |Δv| is too small
-        (counted in guard_count) A* is A_s and h_A 0; where a move was unseen (unseen_count) θ*
-        is θ_s and h_θ 0 too; a network whose estimates are non-finite or beyond the bounds has
-        diverged (diverged_at) and from now on learns nothing.
-        """
-        if (dv2.min() >= self._dv2_floor and not self._any_diverged  # the common case: no masks
-                and np.abs(A_star).max() < _A_LIMIT and np.abs(theta_star).max() < _THETA_LIMIT):
-            return theta_star, A_star, h, h_out, h_out
-        a_ok = self._delta_v_ok(dv2)
-        seen = np.isfinite(dv2)  # the cameras saw both moves; an unseen one teaches nothing
-        bad = (a_ok & ~(np.abs(A_star).max(axis=(1, 2)) < _A_LIMIT)) | (
-            seen & ~(np.abs(theta_star).max(-1) < _THETA_LIMIT))
-        # A winner whose own θ_s or A_s is not finite (state damaged after the checks above,
-        # e.g. by a later correction) makes every move unseen; that too is divergence.
-        bad |= ~(np.isfinite(A_s).all(axis=(1, 2)) & np.isfinite(theta_s).all(-1))
-        # A diverged network stops learning: its state stays as it was before this step.
-        self.diverged_at[bad & ~self.diverged] = self.t
-        active = ~self.diverged
-        self.guard_count += seen & ~a_ok & active
-        self.unseen_count += ~seen & active
-        theta_star = np.where((seen & active)[:, None], theta_star, theta_s)
-        A_star = np.where((a_ok & active)[:, None, None], A_star, A_s)
-        return theta_star, A_star, h * active[:, None], h_out * (seen & active)[:, None], h_out * (a_ok & active)[:, None]
 
     @property
     def diverged(self) -> np.ndarray:
@@ -476,16 +334,6 @@ class Learner:
         if self._any_diverged:
             idx = np.flatnonzero(self.diverged)
             raise DivergenceError([self.config.seeds[i] for i in idx], self.diverged_at[idx].tolist())
-
-    def _bounded(self, d_theta: np.ndarray) -> np.ndarray:
-        """The trust region of step 7: scale joint-space steps down to `max_theta_step`."""
-        limit = self.config.max_theta_step
-        if limit is None:
-            return d_theta
-        norm2 = (d_theta * d_theta).sum(-1)
-        if norm2.max() <= limit * limit:  # inside the region (NaN falls through to the scaling)
-            return d_theta
-        return d_theta * np.minimum(1.0, limit / np.maximum(np.sqrt(norm2), 1e-300))[:, None]
 
     # --- using the learned maps ---------------------------------------------------------------
 

@@ -31,7 +31,7 @@ MAX_UNREACHABLE = 0.01
 # Unbounded joints are sampled in [-π, π] (turning) or [-1, 1] length units (sliding).
 _FREE_TURN, _FREE_SLIDE = np.pi, 1.0
 # The learner's init draws at most this many random poses and keeps those that put the end
-# effector in the work space (Learner._sample_poses: 400 batches of 4096); a box is refused when
+# effector in the work space (vmc.model.initial.sample_poses: 400 batches of 4096); a box is refused when
 # the expected number kept is below this many times the nodes it needs.
 INIT_POSES, INIT_MARGIN = 400 * 4096, 5.0
 
@@ -50,7 +50,7 @@ def random_poses(arm: ArmModel, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def init_box(arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
-    """The joint bounds the learner's init draws from (Learner._initial_state): the limits, with a
+    """The joint bounds the learner's init draws from (vmc.model.initial.initial_state): the limits, with a
     turning base joint kept to the front half (±π/2)."""
     low, high = joint_box(arm)
     if not arm.prismatic[0]:
