@@ -6,6 +6,10 @@ map's arm without yourdfpy), `gallery` (well-known arms by name), `cameras` (pin
 the stereo pair), `sensors` (what a real camera reports: pixels, centroids, noise), `workspace`
 (the box of targets), `world` (the `World` the learner acts in: it only ever calls `look` and
 `move`) and `scene` (checks that an arm, a box and two cameras fit together; the automatic scene).
+Cameras that see (docs/cameras.md): `render_geometry` (the arm's visual geometry link by link, the
+marker, the ground), `raycast` (the analytic shapes' rays, compiled with numba) and `render` (each
+camera's picture, meshes through Embree), `detect` (a ball found in pixels), `rendered` (the
+`RenderedSensor` and the `RenderedWorld` whose `look` and `move` answer from pictures).
 
 Nothing here learns: positions in 3-D, segment lengths and camera poses serve evaluation, tests
 and pictures. May import: vmc.core.

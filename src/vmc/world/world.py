@@ -38,19 +38,27 @@ class World:
         self._fused_key, self._fused = None, None
 
     @classmethod
-    def from_config(cls, config) -> "World":
-        """The world a `vmc.model.Config` describes (its arm, cameras, work space and sensors)."""
+    def from_config(cls, config, arm: ArmModel | None = None) -> "World":
+        """The world a `vmc.model.Config` describes (its arm, cameras, work space and sensors; with
+        `rendered` cameras a vmc.world.rendered.RenderedWorld). `arm`: that arm instead of reading
+        the config's URDF (a saved map's)."""
+        arm = ArmModel.from_urdf(config.arm, config.ee_link) if arm is None else arm
+        if getattr(config, "rendered", None) is not None:
+            from .rendered import RenderedWorld
+
+            return RenderedWorld(arm, config.cameras, config.workspace, config.rendered)
         sensors = None
         if getattr(config, "sensors", None) is not None:
             from .sensors import SensorArray
 
             sensors = SensorArray.fit(config.sensors, config.cameras, config.workspace, list(config.seeds))
-        return cls(ArmModel.from_urdf(config.arm, config.ee_link), config.cameras, config.workspace, sensors)
+        return cls(arm, config.cameras, config.workspace, sensors)
 
     # --- what the learner may call ---------------------------------------------------------
 
-    def look(self, points: np.ndarray) -> np.ndarray:
-        """Camera images u (..., 4) of world points (..., 3)."""
+    def look(self, points: np.ndarray, pose: np.ndarray | None = None) -> np.ndarray:
+        """Camera images u (..., 4) of world points (..., 3). `pose` is where the arm stands (the
+        learner's last move): ideal cameras see through it, rendered ones (vmc.world.rendered) do not."""
         if self.sensors is not None:
             return self.sensors.apply(self.cameras.see(points))
         return self.cameras.see(points)
