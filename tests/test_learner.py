@@ -24,7 +24,7 @@ class LinearWorld(World):
 
     P = np.vstack([np.eye(3), np.zeros((1, 3))])
 
-    def look(self, points):
+    def look(self, points, pose=None):  # (where the arm stands does not matter to these cameras)
         return np.asarray(points) @ self.P.T
 
     def move(self, theta):

@@ -20,6 +20,7 @@ from ..core.schedules import SCHEDULE_NAMES, Schedule, Schedules
 from ..beyond.neural_gas import GasConfig
 from ..beyond.rapid import RapidConfig
 from ..beyond.relearn import RelearnConfig
+from ..world.rendered import RenderedSensor
 from ..world.sensors import SensorModel
 from ..world.workspace import BOOK_LENGTH, BOX_EDGE_PAIRS, WorkSpace  # noqa: F401 (re-exported)
 
@@ -132,6 +133,10 @@ class Config:
     # Beyond the book (docs/beyond-the-book.md). Real cameras: one SensorModel (or None, ideal) per
     # camera, applied inside World.look/move (vmc.world.sensors); None: ideal pinhole images.
     sensors: tuple | None = None
+    # Rendered cameras (vmc.world.rendered, docs/cameras.md): each camera renders its picture (the
+    # arm's URDF geometry, a marker ball on the end effector, the target ball, the ground) and a
+    # detector finds the balls in the pixels; None: pinhole images (with `sensors`, if given).
+    rendered: RenderedSensor | None = None
     # Fast re-learning after a change noticed from the cameras (vmc.beyond.relearn); None: the book's rule.
     relearn: RelearnConfig | None = None
     # Rapid learning: shorter schedules, replayed targets, a self-model from the moves (vmc.beyond.rapid); None: the book's.
@@ -174,6 +179,13 @@ class Config:
             if len(sensors) != 2 or not all(x is None or isinstance(x, SensorModel) for x in sensors):
                 raise ConfigError("sensors must be a pair of SensorModel (or None for an ideal camera)")
             object.__setattr__(self, "sensors", None if sensors == (None, None) else sensors)
+        if self.rendered is not None:
+            if not isinstance(self.rendered, RenderedSensor):
+                raise ConfigError(f"rendered must be a RenderedSensor or None, got {self.rendered!r}")
+            if self.sensors is not None:
+                raise ConfigError("choose either sensors (pinhole images with pixels and noise) or rendered cameras, "
+                                  "not both")
+            self.rendered.check(self.workspace)
         if self.relearn is not None and not isinstance(self.relearn, RelearnConfig):
             raise ConfigError(f"relearn must be a RelearnConfig or None, got {self.relearn!r}")
         if self.rapid is not None and not isinstance(self.rapid, RapidConfig):

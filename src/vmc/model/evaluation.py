@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .guards import REDRAW_LIMIT
 from .learner import Learner, compiled_kernel, position
 
 
@@ -15,8 +16,14 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     the training stream never touches), unless `targets` (K, M, 3) or (M, 3) are given.
     Returns (K, corrections + 1): column 0 after the gross move, column j after j corrections.
     Ground truth (the 3-D targets and the arm's true pose) is used here, and only here.
+
+    Rendered cameras (vmc.world.rendered) see the targets with each network's arm standing where
+    its learning left it; a drawn target they do not see is drawn again from the evaluation
+    generator, as in learning (given targets that are not seen are left out of the mean). The
+    moves are seen in pictures too: a move the cameras do not see is not corrected.
     """
-    if targets is None:
+    drawn = targets is None
+    if drawn:
         if n_targets < 1:
             raise ValueError(f"n_targets must be >= 1, got {n_targets}")
         targets = np.stack([learner.config.workspace.sample(rng, n_targets) for rng in learner.eval_rngs])
@@ -27,13 +34,38 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
         return compiled_kernel().errors(learner, targets, corrections)
     world = learner.world
     ends = []  # where the end effector really was after each move, (K, M, 3) each
+    pictures = getattr(world, "rendered", None) is not None
 
     def move(theta):
         p = world.arm.forward(theta)
         ends.append(p)
-        return world.look(p)  # what World.move returns, without computing the arm twice
+        return world.move(theta) if pictures else world.look(p)  # (ideal cameras: World.move, the arm once)
 
-    position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
-    ends = np.stack(ends)
-    dist = np.linalg.norm(ends - targets[None], axis=-1)
+    if pictures:
+        targets, u = seen_targets(learner, np.array(targets), drawn)
+    else:
+        u = world.look(targets)
+    position(learner.w, learner.theta, learner.A, u, move, corrections, learner.metric)
+    dist = np.linalg.norm(np.stack(ends) - targets[None], axis=-1)
+    if pictures:
+        dist = np.where(np.isfinite(u).all(-1)[None], dist, np.nan)
+        with np.errstate(invalid="ignore"):
+            return np.nanmean(dist, axis=-1).T
     return dist.mean(axis=-1).T
+
+
+def seen_targets(learner: Learner, targets: np.ndarray, redraw: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Targets (K, M, 3) and where the cameras see them (K, M, 4), each network's arm standing at its
+    pose; with `redraw`, targets not seen are drawn again from the network's evaluation generator."""
+    world, pose = learner.world, learner.pose
+    u = world.look(targets, pose=pose)
+    for _ in range(REDRAW_LIMIT if redraw else 0):
+        unseen = ~np.isfinite(u).all(-1)
+        if not unseen.any():
+            break
+        k, m = np.nonzero(unseen)
+        counts = unseen.sum(-1)
+        targets[k, m] = np.concatenate([learner.config.workspace.sample(rng, int(c))
+                                        for rng, c in zip(learner.eval_rngs, counts) if c])
+        u[k, m] = world.look(targets[k, m], pose=pose[k])
+    return targets, u

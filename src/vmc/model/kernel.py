@@ -295,7 +295,7 @@ def _null_projector(B, row_weights, task_dim, P):
 @_jit
 def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, diverged_at,
                origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s):
-    """Steps 1-7 for network k: returns (s, seen & active, a_ok & active, active).
+    """Steps 1-7 for network k: returns (s, gross move seen & active, a_ok & active, active).
 
     Fills u (4,), th_i, th_f (L,), v_i, v_f (4,), θ* (L,), A* (L, 4); p (3,) is scratch. The
     movement goes to last_s[k] (the winner) and last[k] = (u, v_i, v_f, θ_i, θ_f).
@@ -333,11 +333,12 @@ def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, dive
         dv = v_f[j] - v_i[j]
         dv2 += m[j] * dv * dv
     a_ok = dv2 >= min_dv2 and dv2 > 0  # False where unseen (NaN)
-    seen = np.isfinite(dv2)
+    seen = np.isfinite(dv2)  # both moves seen: Δv is known
+    gross = np.isfinite(v_i[0]) and np.isfinite(v_i[1]) and np.isfinite(v_i[2]) and np.isfinite(v_i[3])  # θ* is known
     bad = False
     for l in range(L):
         t_star[l] = theta_s[l] + t_star[l] * scale
-        if seen and not abs(t_star[l]) < _THETA_LIMIT:
+        if gross and not abs(t_star[l]) < _THETA_LIMIT:
             bad = True
         if not np.isfinite(theta_s[l]):
             bad = True
@@ -361,7 +362,7 @@ def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, dive
         guard[k] += 1
     if not seen and active:
         unseen[k] += 1
-    if not (seen and active):
+    if not (gross and active):
         t_star[:] = theta_s
     if not (a_ok and active):
         A_star[:, :] = A_s
@@ -370,7 +371,7 @@ def _estimates(k, w, theta, A, metric, x, t, min_dv2, limit, guard, unseen, dive
         last[k, j], last[k, 4 + j], last[k, 8 + j] = u[j], v_i[j], v_f[j]
     for l in range(L):
         last[k, 12 + l], last[k, 12 + L + l] = th_i[l], th_f[l]
-    return s, seen and active, a_ok and active, active
+    return s, gross and active, a_ok and active, active
 
 
 # Weights ε h below this are left out of steps 6 and 8: such a node would move by less than the

@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from .config import Config
-from .guards import guard, guarded_dv2, trust_region
+from .guards import guard, guarded_dv2, redrawn, trust_region
 from .initial import initial_state
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from ..beyond.neural_gas import NeuralGas
@@ -26,6 +26,7 @@ from ..beyond.rapid import PoseMemory
 from ..beyond.relearn import ReLearner
 from ..core.threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
+from ..world.render_geometry import neutral_pose
 from ..world.world import World
 
 
@@ -131,7 +132,10 @@ class Learner:
     """K networks (one per seed in `config.seeds`), their world, and the learning rule.
 
     State (all float64): w (K, N, 4), theta (K, N, L), A (K, N, L, 4); t the number of learning
-    steps taken; guard_count (K,) how often |Δv| was too small for the A update (step 7).
+    steps taken; guard_count (K,) how often |Δv| was too small for the A update (step 7);
+    unseen_count (K,) the steps with a move the cameras did not see, redrawn_count (K,) the targets
+    drawn again because a camera did not see them (docs/model.md §3); pose (K, L) the joint angles
+    each network's arm stands at (its last move; the neutral pose before the first).
     """
 
     def __init__(self, config: Config = Config(), world: World | None = None, *, initial: bool = True):
@@ -154,6 +158,8 @@ class Learner:
         self.t = 0
         self.guard_count = np.zeros(self.K, dtype=np.int64)
         self.unseen_count = np.zeros(self.K, dtype=np.int64)
+        self.redrawn_count = np.zeros(self.K, dtype=np.int64)
+        self.pose = np.tile(neutral_pose(self.world.arm), (self.K, 1))
         self.diverged_at = np.full(self.K, -1, dtype=np.int64)  # step of divergence, -1 if none
         self.last: Movement | None = None
         if initial:
@@ -191,6 +197,7 @@ class Learner:
         if n > 0 and self._kernel_covers(kernel):
             self.last = Movement(*compiled_kernel().learn_steps(self, n))
             self.t += n
+            self._stand(self.last)
             return
         for _ in range(n):
             self._step()
@@ -243,16 +250,20 @@ class Learner:
         if self._kernel_covers(None):
             self.last = Movement(*compiled_kernel().learn_steps(self, 1, x.copy()))
             self.t += 1
+            self._stand(self.last)
         else:
             self._step(x.copy())
 
     def _step(self, x: np.ndarray | None = None) -> None:
         k, m, world = self._k, self.metric, self.world  # m: the camera-space metric M (K, 4)
         # 1. A random target in the work space (per network, from its own generator).
+        # 2. The cameras see it: u = (u1, u2), the arm standing where its last move left it. A target
+        #    a camera does not see (the arm hides it) is drawn again (docs/model.md §3).
         if x is None:
-            x = self.config.workspace.sample_each(self.train_rngs)
-        # 2. The cameras see it: u = (u1, u2).
-        u = world.look(x)
+            x, u = redrawn(self, self.config.workspace.sample_each(self.train_rngs))
+        else:
+            u = world.look(x, pose=self.pose)
+        looked = np.isfinite(u).all(-1)  # False only where no target was seen at all: no step there
         # 3. Winner s = argmin_r |w_r - u|.
         diff = u[:, None, :] - self.w  # (K, N, 4), reused in step 6
         dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
@@ -277,12 +288,14 @@ class Learner:
         residual = (A_s @ (u - v_f)[..., None])[..., 0] / guarded_dv2(dv2, self.config.min_delta_v)[:, None]  # δ2 A_s (u - v_f)
         A_star = A_s + residual[..., None] * m_dv[:, None, :]
         # The guards (vmc.model.guards): what the cameras could not teach, or what diverged, stays out.
-        theta_star, A_star, h, h_theta, h_out = guard(self, dv2, theta_s, A_s, theta_star, A_star, h, h_out)
+        theta_star, A_star, h, h_theta, h_out = guard(self, dv2, theta_s, A_s, theta_star, A_star, h, h_out, v_i, looked)
         if self.redundancy is not None:
             # Redundant arm: null-space corrections of θ* and A* (vmc.model.redundant). Networks masked
             # out by the guard get zero weight in step 8, so what this does to theirs is unused.
             theta_star, A_star = self.redundancy.adjust(s, theta_star, A_star, theta_i, v_i, theta_f, v_f)
         # (6.) The input map moves.
+        if not looked.all():
+            diff[~looked] = 0.0
         diff *= h[..., None]
         self.w += diff
         # 8. θ_r += ε' h'_rs (θ* - θ_r),  A_r += ε' h'_rs (A* - A_r).
@@ -300,6 +313,13 @@ class Learner:
             self.rapid.after_step(self, move)
         self.t += 1
         self.last = move
+        self._stand(move)
+
+    def _stand(self, move: Movement) -> None:
+        """The arm stays where the step's last move took it: θ_f, or θ_i where no correction was made."""
+        for theta in (move.theta_gross, move.theta_final):
+            moved = np.isfinite(theta).all(-1)
+            self.pose[moved] = theta[moved]
 
     @property
     def diverged(self) -> np.ndarray:
@@ -352,7 +372,7 @@ class Learner:
         The target's 3-D position is used only to make its camera image and to measure the error.
         """
         x = np.asarray(target_xyz, dtype=float).reshape(1, 3)
-        u = self.world.look(x)
+        u = self.world.look(x, pose=self.pose[network:network + 1])
         if not np.all(np.isfinite(u)):
             raise ValueError(f"target {x[0].tolist()} is not seen by both cameras")
         k = slice(network, network + 1)
