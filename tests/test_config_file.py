@@ -149,7 +149,7 @@ BAD_FIELDS = [
     ("[scene.camera1]\nposition = [0.3, 0, 0.1]\nlook_at = [1, 0, 0.1]\n", "cannot see the whole work space"),
     ("[scene.camera3]\nposition = [0.3, 0, 0.1]\n", "scene.camera3 is not a known key"),
     ("[arm]\nurdf = \"arm3\"\nee_link = \"hand\"\n", None),  # checked below (needs the arm loaded)
-    ("[robot]\nurdf = \"arm3\"\n", "robot is not a known key (known here: arm, gas, init, lattice, learning, relearn, scene, schedules, sensors)"),
+    ("[robot]\nurdf = \"arm3\"\n", "robot is not a known key (known here: arm, gas, init, lattice, learning, relearn, rendered, scene, schedules, sensors)"),
     ("[arm]\nurdf = \"arm3\"\nlenght = 2\n", "arm.lenght is not a known key (known here: ee_link, extension, urdf)"),
     ("lattice = [7, 12, 4]\n", "lattice must be a table, got [7, 12, 4]"),
     ("[lattice\nshape = [7, 12, 4]\n", "not valid TOML"),

@@ -149,7 +149,8 @@ def _model_options(p: argparse.ArgumentParser) -> None:
     x = p.add_argument_group("beyond the book (docs/beyond-the-book.md)")
     x.add_argument("--sensor", default=None, metavar="PX[:MODE[:NOISE]]",
                    help="real cameras: PX pixels across each sensor, MODE center (default), centroid (1/10 px) "
-                        "or exact, Gaussian noise NOISE pixels; e.g. 1024:centroid:0.3")
+                        "or exact, Gaussian noise NOISE pixels; e.g. 1024:centroid:0.3. Or rendered[:PX[:MARKER]]: "
+                        "cameras that render pictures and find the marker in them (docs/cameras.md), e.g. rendered:512")
     x.add_argument("--relearn", action="store_true",
                    help="notice a sudden change from the cameras and re-learn fast (vmc.beyond.relearn)")
     x.add_argument("--rapid", action="store_true",
@@ -249,8 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "of the world; one CSV, one figure, a Markdown table with recovery steps.")
     v.add_argument("variants", nargs="+", metavar="VARIANT",
                    help="default (vmc's rule), book (the literal text), relearn, rapid, gas[:N], lattice[:N], "
-                        "sensor:PX[:MODE[:NOISE]]; join parts with '+', "
-                        "e.g. relearn+sensor:1024")
+                        "sensor:PX[:MODE[:NOISE]], rendered[:PX[:MARKER]]; join parts with '+', "
+                        "e.g. relearn+sensor:1024, relearn+rendered:512")
     v.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
     v.add_argument("--seeds", type=_int_at_least(1), default=8, metavar="K", help="number of seeds (default 8)")
     v.add_argument("--steps", type=_int_at_least(1), default=10_000, metavar="T", help="learning steps (default 10000)")

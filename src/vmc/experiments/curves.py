@@ -57,6 +57,10 @@ class Curve:
     seconds: float = 0.0
     diverged_at: tuple[int, ...] | None = None  # per seed: step at which it diverged, -1 if never
     workspace_length: float = BOOK_LENGTH  # the work space's longest edge
+    # Per seed, over the whole run: targets drawn again because a camera did not see them, and
+    # learning steps with a move the cameras did not see (docs/model.md §3); None: not counted.
+    redrawn: tuple[int, ...] | None = None
+    unseen: tuple[int, ...] | None = None
 
     def rows(self) -> Iterable[tuple]:
         """(step, seed, extended, error_gross, error_corr1, error_corr2) per evaluation and seed."""
@@ -157,9 +161,25 @@ class Curve:
             limit = 0.01 * length / BOOK_LENGTH  # 0.01 for the book's box, scaled with the work space
             ok = int(np.sum(at6000[:, 1] < limit))
             lines.append(f"converged (error after one correction < {limit:.3g} at step 6000): {ok} of {len(self.seeds)} seeds")
+        lines += self.seeing()
         if self.seconds:
             lines.append(f"run time {self.seconds:.1f} s")
         return "\n".join(lines)
+
+    def seeing(self) -> list[str]:
+        """Lines on what the cameras did not see in learning (targets drawn again, moves unseen):
+        shares per seed, median [min, max]; none where nothing was missed."""
+        if self.redrawn is None or self.unseen is None or not (max(self.redrawn) or max(self.unseen)):
+            return []
+        steps = max(int(self.step.max()), 1)
+        redrawn = 100 * np.array(self.redrawn) / (steps + np.array(self.redrawn))
+        unseen = 100 * np.array(self.unseen) / steps
+
+        def cell(x):
+            return f"{np.median(x):.2f} % [{x.min():.2f}, {x.max():.2f}]"
+
+        return [f"targets drawn again (a camera did not see them): {cell(redrawn)} of the targets shown",
+                f"learning steps with a move the cameras did not see: {cell(unseen)} of {steps} steps"]
 
 
 def evaluation_steps(steps: int, eval_every: int, extend_at: int | None) -> list[int]:
@@ -195,11 +215,15 @@ def run_curve(config: Config, steps: int = 10_000, extend_at: int | None = 7000,
         out_err.append(positioning_error(learner, eval_targets, corrections=2))
 
     Driver(learner, Plan.book(steps, extend_at, eval_every), evaluate=measure, progress=progress).run()
-    diverged_at = getattr(learner, "diverged_at", None)
     return Curve(np.array(out_step), np.array(out_ext), np.array(out_err), tuple(learner.config.seeds),
-                 extend_at, time.perf_counter() - started,
-                 None if diverged_at is None else tuple(int(d) for d in diverged_at),
-                 learner.config.workspace.length)
+                 extend_at, time.perf_counter() - started, _counts(learner, "diverged_at"),
+                 learner.config.workspace.length, _counts(learner, "redrawn_count"), _counts(learner, "unseen_count"))
+
+
+def _counts(learner, name: str) -> tuple[int, ...] | None:
+    """Per network the learner's counter `name` (None where the learner has none)."""
+    values = getattr(learner, name, None)
+    return None if values is None else tuple(int(v) for v in values)
 
 
 # --- the states Fig. 11.4-11.6 draw -------------------------------------------------------------

@@ -1,7 +1,8 @@
 """Several variants side by side: the same protocol, a change of the world, recovery and final errors.
 
 A variant is a name and a `Config`; `parse_variant` builds one from a short token ("default", "book",
-"relearn", "rapid", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", combined with "+"). `run_variant`
+"relearn", "rapid", "gas:100", "lattice:50", "sensor:1024:centroid:0.3", "rendered:512", combined with
+"+"). `run_variant`
 learns all seeds of a variant in lockstep, makes a `Change` (lengthen the last segment, or shift
 a camera — the learner is never told), and measures the positioning error as docs/model.md §5 does,
 densely (every `dense_every` steps) for `dense_span` steps after the change, so recovery is seen.
@@ -29,6 +30,7 @@ from ..model.learner import Learner
 from .protocol import Driver, Event, Plan
 from ..beyond.rapid import RapidConfig
 from ..beyond.relearn import RelearnConfig
+from ..world.rendered import parse_rendered
 from ..world.sensors import parse_sensor
 
 CHANGE_KINDS = ("extend", "shift", "none")
@@ -90,7 +92,8 @@ def parse_variant(token: str, base: Config) -> tuple[str, Config]:
     """A variant token -> (name, config). Parts joined by "+":
 
     default (vmc's rule, unchanged), book (the literal text's rule, Config.book), relearn, rapid, gas[:N],
-    lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]].
+    lattice[:N or AxBxC], sensor:PIXELS[:MODE[:NOISE_PX]], rendered[:PIXELS[:MARKER_RADIUS]]
+    (rendered cameras: pictures and a detector, docs/cameras.md).
     """
     config = base
     for part in token.split("+"):
@@ -115,10 +118,12 @@ def parse_variant(token: str, base: Config) -> tuple[str, Config]:
             config = config.replace(input_map="lattice", lattice_shape=shape)
         elif head == "sensor":
             sensor = parse_sensor(rest)
-            config = config.replace(sensors=(sensor, sensor))
+            config = config.replace(sensors=(sensor, sensor), rendered=None)
+        elif head == "rendered":
+            config = config.replace(rendered=parse_rendered(rest), sensors=None)
         else:
             raise ConfigError(f"unknown variant part {head!r} in {token!r}; use default, book, relearn, rapid, gas[:N], "
-                              "lattice[:N], sensor:PIXELS[:MODE[:NOISE]] joined by '+'")
+                              "lattice[:N], sensor:PIXELS[:MODE[:NOISE]], rendered[:PIXELS[:MARKER]] joined by '+'")
     return token, config
 
 
@@ -154,7 +159,8 @@ def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), 
     Driver(learner, plan, evaluate=measure, on_event=changed.append, progress=progress).run()
     curve = Curve(np.array(out_step), np.array(out_changed), np.array(out_err), tuple(config.seeds), at,
                   time.perf_counter() - started, tuple(int(d) for d in learner.diverged_at),
-                  config.workspace.length)
+                  config.workspace.length, tuple(int(n) for n in learner.redrawn_count),
+                  tuple(int(n) for n in learner.unseen_count))
     alarms = [] if learner.relearn is None else [(config.seeds[k], t) for k, t in learner.relearn.alarms]
     return VariantResult(name, curve, change, alarms, config)
 
@@ -257,6 +263,9 @@ def table(results: Sequence[VariantResult], command: str = "", column: int = 1) 
             continue
         reach = " | ".join(_movements_cell(r.curve, level, column) for level in (0.01, 0.003))
         div = [s for s, d in zip(r.curve.seeds, r.curve.diverged_at or ()) if d >= 0]
+        seeing = r.curve.seeing()
+        if seeing:
+            notes.append(f"{r.name}: " + "; ".join(seeing))
         if div:
             notes.append(f"{r.name}: seed(s) {div} diverged and stopped learning (medians include them)")
         if has_change:
@@ -357,7 +366,9 @@ def apply_flags(config: Config, args) -> Config:
     """Config with the beyond-the-book flags applied: --sensor, --relearn, --rapid, --input-map, --nodes."""
     changes = {}
     sensor = getattr(args, "sensor", None)
-    if sensor:
+    if sensor and sensor.split(":")[0] == "rendered":
+        changes["rendered"] = parse_rendered(sensor)
+    elif sensor:
         model = parse_sensor(sensor)
         changes["sensors"] = (model, model)
     if getattr(args, "relearn", False):

@@ -1,6 +1,6 @@
 """Configuration files: a TOML file -> `Config`, every field checked, and `Config` -> the same schema.
 
-The file has up to nine tables; every key is optional and defaults to the book's set-up
+The file has up to ten tables; every key is optional and defaults to the book's set-up
 (docs/model.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
 
     [arm]        urdf (a name in robots/ or a path, relative to this file), ee_link, extension
@@ -15,6 +15,8 @@ The file has up to nine tables; every key is optional and defaults to the book's
                  rapid (true: vmc.beyond.rapid's shorter schedules, replayed targets, self-model)
     [sensors]    camera1 / camera2 = {pixels, mode, noise_std, centroid_precision, half_width, margin}
                  (vmc.world.sensors.SensorModel; a camera left out is an ideal pinhole)
+    [rendered]   pixels, marker, samples, min_area, margin: cameras that render pictures and find the
+                 marker in them (vmc.world.rendered.RenderedSensor, docs/cameras.md); not with [sensors]
     [relearn]    enabled (default true once the table is there) and any RelearnConfig field
     [gas]        the neural gas's λ schedules (vmc.beyond.neural_gas.GasConfig), with input_map = "gas"
 
@@ -40,6 +42,7 @@ from ..model.config import INIT_KINDS, LATTICE_MIN, METRICS, Config, ConfigError
 from ..beyond.neural_gas import GasConfig
 from ..beyond.relearn import RelearnConfig
 from ..core.schedules import SCHEDULE_NAMES
+from ..world.rendered import RenderedSensor
 from ..world.sensors import SensorModel
 from ..world.scene import auto_scene, check_init, check_scene
 from ..world import gallery
@@ -62,6 +65,7 @@ SCHEMA = {
     "learning": {"metric", "max_theta_step", "min_delta_v", "seeds", "input_map", "null_space_explore", "rapid"},
     # Beyond the book (docs/beyond-the-book.md): real sensors, fast re-learning, the neural gas.
     "sensors": {"camera1", "camera2"},
+    "rendered": {f.name for f in dataclasses.fields(RenderedSensor)},
     "relearn": {"enabled", *(f.name for f in dataclasses.fields(RelearnConfig))},
     "gas": {f.name for f in dataclasses.fields(GasConfig)},
 }
@@ -260,6 +264,8 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
     if sensors:
         changes["sensors"] = tuple(_record(f, f"sensors.camera{i}", sensors[f"camera{i}"], SensorModel, SENSOR_KEYS)
                                    if f"camera{i}" in sensors else None for i in (1, 2))
+    if sections["rendered"]:
+        changes["rendered"] = _record(f, "rendered", sections["rendered"], RenderedSensor, SCHEMA["rendered"])
     relearn = dict(sections["relearn"])
     if relearn and f.flag("relearn.enabled", relearn.pop("enabled", True)):
         changes["relearn"] = _record(f, "relearn", relearn, RelearnConfig, SCHEMA["relearn"])
@@ -511,6 +517,7 @@ def config_to_dict(config: Config) -> dict:
                      **{key: getattr(config, key) for key in _REDUNDANT}},
         **({} if config.sensors is None else {"sensors": {
             f"camera{i + 1}": _fields_of(s) for i, s in enumerate(config.sensors) if s is not None}}),
+        **({} if config.rendered is None else {"rendered": _fields_of(config.rendered)}),
         **({} if config.relearn is None else {"relearn": {"enabled": True, **_fields_of(config.relearn)}}),
         "gas": _fields_of(config.gas),
     }

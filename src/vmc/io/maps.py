@@ -47,7 +47,7 @@ from ..world.cameras import StereoPair
 from ..core.checks import first_line as _first_line
 from ..model.config import Config, ConfigError
 from ..model.learner import Learner
-from ..world.robot import ArmModel, RobotModelError
+from ..world.robot import ArmModel, RobotModelError, robot_path
 from ..world.world import World
 
 FORMAT = "vmc-map"
@@ -62,7 +62,7 @@ _NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_
 # State added after map format 1 began: a map without it starts from the fresh learner's value.
 # (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map;
 # rapid learning's self-model and replayed targets, which a map saved before them starts afresh.)
-_LATER_STATE = ("relearn.past_", "rapid.")
+_LATER_STATE = ("relearn.past_", "rapid.", "pose", "redrawn_count")  # (and where each arm stands, targets redrawn)
 _ARM_ARRAYS = ("origins", "axes", "prismatic", "tip", "lower", "upper")
 _MAX_NAME = 128
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._ -]*$")
@@ -216,7 +216,7 @@ def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
         where = ", ".join(f"seed {learner.config.seeds[i]} at step {learner.diverged_at[i]}" for i in idx)
         raise MapFileError(f"not saving: learning diverged ({where}); Reset, or save with allow_diverged")
     world = learner.world
-    base = world.base_arm
+    base = getattr(world, "base_body", world.base_arm)  # rendered cameras: the URDF's arm, not the marker's chain
     arrays, values = learner_state(learner)
     sensors = getattr(world, "sensors", None)
     header = {
@@ -710,7 +710,7 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
             raise MapFileError(f"{path} is corrupted (arm array {name!r} is {saved.dtype}{list(saved.shape)}, "
                                f"the saved URDF gives {current.dtype}{list(current.shape)})")
         saved_arm[name] = saved
-    arm = dataclasses.replace(arm, **saved_arm)
+    arm = dataclasses.replace(arm, **saved_arm, source=arm.source or _source(header.get("urdf_source")))
     state = {name[len("state/"):]: value for name, value in arrays.items() if name.startswith("state/")}
     t = header["t"]
     if not isinstance(t, int) or isinstance(t, bool) or t < 0:
@@ -738,12 +738,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
 
     if not isinstance(cameras, StereoPair):
         raise MapFileError(f"{path} is corrupted (its cameras are a {type(cameras).__name__})")
-    world = World(arm, config.cameras, config.workspace)
-    if getattr(config, "sensors", None) is not None:  # as World.from_config builds them
-        from ..world.sensors import SensorArray
-
-        world.sensors = SensorArray.fit(config.sensors, config.cameras, config.workspace, list(config.seeds))
     try:
+        world = World.from_config(config, arm=arm)  # its sensors or rendered cameras too
         learner = Learner(config, world=world, initial=False)  # its state is filled in below
     except (ConfigError, RobotModelError, ValueError) as exc:
         raise MapFileError(f"{path}: cannot rebuild the learner: {_first_line(exc)}") from None
@@ -826,6 +822,14 @@ def _generator(state: dict) -> np.random.Generator:
     bit_generator = getattr(np.random, state["bit_generator"])()
     bit_generator.state = state
     return np.random.Generator(bit_generator)
+
+
+def _source(source: str | None) -> Path | None:
+    """The original URDF file if it is still there (its meshes are found from it), else None."""
+    try:
+        return robot_path(source).resolve() if isinstance(source, str) and source else None
+    except (RobotModelError, OSError):
+        return None
 
 
 def _mesh_dir(source: str | None) -> str:
