@@ -4,7 +4,8 @@ Holds `protocol` (the one training driver: a plan of steps, evaluations and chan
 used by every command and the app), `curves` (the learning curve of Fig. 11.7 and the states the
 book's figures show), `variants` (several variants side by side through a change), `paths` (the
 diagonal path test of Fig. 11.10), `plots` (the pictures; matplotlib imported where it is used),
-`gallery` (how the gallery's arms learn) and `bench`, `bench_joints` (`vmc bench`).
+`gallery` (how the gallery's arms learn), `cameras` (the rendered cameras' centroid bias),
+`camera_view` (a camera's live picture for the app) and `bench`, `bench_joints` (`vmc bench`).
 
 May import: every other layer (vmc.core, vmc.world, vmc.beyond, vmc.model, vmc.io).
 """
