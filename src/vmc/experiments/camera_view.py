@@ -42,13 +42,16 @@ def picture_world(learner) -> RenderedWorld:
 
 
 def camera_picture(learner, camera: int = 0, size: tuple[int, int] = (640, 480), network: int = 0,
-                   overlays: bool = True, nodes: bool = True) -> np.ndarray:
+                   overlays: bool = True, nodes: bool = True, samples: int = 1) -> np.ndarray:
     """Camera `camera` (0 or 1)'s picture of network `network`'s world, (height, width, 3) uint8.
 
-    size: (width, height) in pixels. Raises ValueError (one line) for a camera, network or size
-    that does not exist.
+    size: (width, height) in pixels; overlays: the learner's view drawn over it (nodes: every w_r
+    too); samples: rays per pixel along each side (1 for the app; more smooths the edges). Raises
+    ValueError (one line) for a camera, network, size or samples that does not exist.
     """
     width, height = _size(size)
+    if not (isinstance(samples, (int, np.integer)) and 1 <= samples <= 8):
+        raise ValueError(f"samples must be a whole number from 1 to 8, got {samples!r}")
     if camera not in (0, 1):
         raise ValueError(f"camera must be 0 or 1, got {camera!r}")
     if not (isinstance(network, (int, np.integer)) and 0 <= network < learner.K):
@@ -65,7 +68,7 @@ def camera_picture(learner, camera: int = 0, size: tuple[int, int] = (640, 480),
     target = last.target[network] if last is not None else np.full(3, np.nan)
     balls = np.stack([geometry.marker_centres(frames), target[None]], axis=1)
     pixels = render(geometry, grids, [camera], [[0, 0, height, width]], geometry.link_poses(frames), balls,
-                    np.stack([MARKER_COLOUR, TARGET_COLOUR]), samples=1)[0]
+                    np.stack([MARKER_COLOUR, TARGET_COLOUR]), samples=int(samples), nearest_first=True)[0]
     image = (np.clip(pixels, 0.0, 1.0) * 255 + 0.5).astype(np.uint8)
     # Beyond the learner's sensor (the picture's wider side): dimmed.
     inner = int(round(half / grid.pitch))

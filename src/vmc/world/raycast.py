@@ -157,16 +157,20 @@ def _inside(rects, v, q, i, j):
 
 @_jit
 def cast(cams, windows, samples, cam_rot, cam_pos, cam_geometry, ground, checker, balls, radius, ball_colours,
-         ball_rects, poses, solid_link, solid_rects, kinds, rots, shifts, sizes, colours, t, colour, dirs):
+         poses, solid_link, corners, kinds, rots, shifts, sizes, colours, t, colour, dirs):
     """Every ray of the pictures: the ground (or the sky), the balls and the links' solids.
 
-    balls (V, B, 3) centres (NaN: absent) of radius `radius`, colours (B, 3), glowing, ball_rects
-    (V, B, 4) the window pixels (i0, i1, j0, j1) each can cover; poses (V, NL, 4, 4) the links'
-    world poses; solid q belongs to link solid_link[q] and can cover solid_rects[v, q] of picture
-    v; kinds, rots (link -> solid frame), shifts, sizes, colours (Q, ...) describe them. Fills t (n,)
-    the nearest distance, colour (n, 3) and dirs (n, 3).
+    balls (V, B, 3) centres (NaN: absent) of radius `radius`, colours (B, 3), glowing; poses (V,
+    NL, 4, 4) the links' world poses; solid q belongs to link solid_link[q], corners (Q, 8, 3) its
+    box in that link's frame; kinds, rots (link -> solid frame), shifts, sizes, colours (Q, ...)
+    describe them. A ray meets only the balls and solids whose image's box holds its pixel
+    (`sphere_rects`, `solid_rects`). Fills t (n,) the nearest distance, colour (n, 3) and dirs (n, 3).
     """
     V, B, Q = windows.shape[0], balls.shape[1], solid_link.shape[0]
+    ball_rects, ahead, solid_rects_ = np.empty((V, B, 4), dtype=np.int64), np.empty((V, B), dtype=np.bool_), \
+        np.empty((V, Q, 4), dtype=np.int64)
+    sphere_rects(cams, windows, cam_rot, cam_pos, cam_geometry, balls, np.full(B, radius), ball_rects, ahead)
+    solid_rects(cams, windows, cam_rot, cam_pos, cam_geometry, poses, solid_link, corners, solid_rects_)
     balls_here, solids_here = np.empty(B, dtype=np.int64), np.empty(Q, dtype=np.int64)
     ray = 0
     for v in range(V):
@@ -181,7 +185,7 @@ def cast(cams, windows, samples, cam_rot, cam_pos, cam_geometry, ground, checker
                         balls_here[nb] = q
                         nb += 1
                 for q in range(Q):
-                    if _inside(solid_rects, v, q, i, j):
+                    if _inside(solid_rects_, v, q, i, j):
                         solids_here[ns] = q
                         ns += 1
                 for a in range(samples):

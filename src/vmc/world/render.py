@@ -121,7 +121,7 @@ def solids(geometry) -> Solids:
 
 
 def render(geometry, grids, cams, windows, link_poses, balls, ball_colours, samples: int = 3,
-           fill: float = 0.0, rays: bool = False):
+           fill: float = 0.0, rays: bool = False, nearest_first: bool = False):
     """V pictures (V, H, W, 3), each at the top left of a common frame (H, W the largest window; `fill` beyond).
 
     geometry: vmc.world.render_geometry.SceneGeometry; grids: one Grid per camera; cams (V,) which
@@ -129,7 +129,8 @@ def render(geometry, grids, cams, windows, link_poses, balls, ball_colours, samp
     link_poses (V, n_links, 4, 4) the links' world poses in each picture; balls (V, B, 3) the
     glowing balls' centres (NaN: absent), all of radius geometry.marker_radius, colours (B, 3);
     samples: rays per pixel along each side. With `rays`, also each ray's colour (n, 3) (pixel by
-    pixel, row by row, samples² rays per pixel), for tests of what a ray met.
+    pixel, row by row, samples² rays per pixel), for tests of what a ray met. `nearest_first`: the
+    meshes in order of distance (for whole pictures; see `_meshes`).
     """
     from . import raycast
 
@@ -145,24 +146,22 @@ def render(geometry, grids, cams, windows, link_poses, balls, ball_colours, samp
     cameras = camera_arrays(grids)
     poses = np.ascontiguousarray(link_poses, dtype=float)
     balls = np.ascontiguousarray(balls, dtype=float)
-    B = balls.shape[1]
-    ball_rects, ahead = np.empty((V, B, 4), dtype=np.int64), np.empty((V, B), dtype=bool)
-    raycast.sphere_rects(cams, windows, *cameras, balls, np.full(B, geometry.marker_radius), ball_rects, ahead)
-    rects = np.empty((V, len(sol.link), 4), dtype=np.int64)
-    raycast.solid_rects(cams, windows, *cameras, poses, sol.link, sol.corners, rects)
     t, colour, dirs = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     raycast.cast(cams, windows, samples, *cameras, float(geometry.ground), float(geometry.checker), balls,
-                 float(geometry.marker_radius), np.ascontiguousarray(ball_colours, dtype=float), ball_rects, poses,
-                 sol.link, rects, *sol.arrays(), sol.colours, t, colour, dirs)
+                 float(geometry.marker_radius), np.ascontiguousarray(ball_colours, dtype=float), poses,
+                 sol.link, sol.corners, *sol.arrays(), sol.colours, t, colour, dirs)
     if sol.meshes:
-        _meshes(sol, windows, samples, poses, t, colour, dirs, cameras, cams)
+        _meshes(sol, windows, samples, poses, t, colour, dirs, cameras, cams, nearest_first)
     raycast.pixels(windows, samples, colour, out)
     return (out, colour) if rays else out
 
 
-def _meshes(sol: Solids, windows, samples, poses, t, colour, dirs, cameras, cams) -> None:
+def _meshes(sol: Solids, windows, samples, poses, t, colour, dirs, cameras, cams, nearest_first: bool) -> None:
     """Each link's mesh, through its own Embree structure, on the rays that may meet it: through the
-    pixels its bounding box can cover, entering that box before what they met so far."""
+    pixels its bounding box can cover, entering that box before what they met so far. The links go
+    in the URDF's order, or with `nearest_first` nearest the cameras first (faster for a whole
+    picture; where two meshes meet a ray at exactly the same distance the first one's colour wins,
+    so the learner's pictures keep one order whatever else is cast with them)."""
     from . import raycast
 
     V, n = len(cams), len(t)
@@ -170,13 +169,25 @@ def _meshes(sol: Solids, windows, samples, poses, t, colour, dirs, cameras, cams
     corners = np.array([mesh.corners for _, mesh in sol.meshes])
     rects = np.empty((V, len(links), 4), dtype=np.int64)
     raycast.solid_rects(cams, windows, *cameras, poses, links, corners, rects)
+    covered = ((rects[..., 1] > rects[..., 0]) & (rects[..., 3] > rects[..., 2])).any(axis=0)
+    if not covered.any():
+        return  # no mesh's box reaches into any window
     full = np.zeros((V, len(sol.radii), 4), dtype=np.int64)  # indexed by link
     full[:, links] = rects
     index, origins, directions = np.empty(n, dtype=np.int64), np.empty((n, 3), dtype=np.float32), \
         np.empty((n, 3), dtype=np.float32)
     views = np.empty(n, dtype=np.int64)
     raycast.ray_views(windows, samples, views)
-    for l, mesh in sol.meshes:
+    order = range(len(sol.meshes))
+    if nearest_first:  # the rays a near link stops skip the far ones
+        middle = np.array([0.5 * (mesh.low + mesh.high) for _, mesh in sol.meshes])
+        P = poses[:, links]
+        centres = np.einsum("vkij,kj->vki", P[..., :3, :3], middle) + P[..., :3, 3]
+        order = np.argsort(np.linalg.norm(centres - cameras[1][cams][:, None], axis=-1).mean(axis=0), kind="stable")
+    for k in order:
+        (l, mesh), reaches = sol.meshes[k], covered[k]
+        if not reaches:
+            continue
         count = raycast.mesh_rays(l, windows, samples, poses, mesh.low, mesh.high, full, t, dirs, cameras[1], cams,
                                   index, origins, directions)
         if count == 0:

@@ -104,6 +104,21 @@ def sensor_pitch(camera, workspace, pixels: int, margin: float) -> float:
     return 2.0 * margin * float(np.nanmax(np.abs(camera.project(points)))) / pixels
 
 
+_BALL_COLOURS = np.stack([MARKER_COLOUR, TARGET_COLOUR])
+
+
+_PAIRS: dict = {}
+
+
+def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(camera, point) of the 2 m pictures of m points: point p in camera c is picture 2 p + c."""
+    if m not in _PAIRS:
+        if len(_PAIRS) > 16:
+            _PAIRS.clear()
+        _PAIRS[m] = np.tile(np.array([0, 1]), m), np.repeat(np.arange(m), 2)
+    return _PAIRS[m]
+
+
 class RenderedWorld(World):
     """A `World` whose cameras render pictures and detect the marker and the target in them."""
 
@@ -220,19 +235,23 @@ class RenderedWorld(World):
         frames = self.body.frames(poses[idx])
         marker = geometry.marker_centres(frames)
         balls = marker[:, None] if targets is None else np.stack([marker, targets[idx]], axis=1)
-        colours = np.stack([MARKER_COLOUR, TARGET_COLOUR])[:balls.shape[1]]  # the marker first, then the target
+        colours = _BALL_COLOURS[:balls.shape[1]]  # the marker first, then the target
         # One picture per point and camera: point p in camera c is picture 2 p + c.
         m = len(idx)
-        cams = np.tile([0, 1], m)
-        point = np.repeat(np.arange(m), 2)
+        cams, point = _pairs(m)
         windows, ahead = sphere_windows(grids, cams, balls[point, -1], self.radius)
         todo = np.flatnonzero(ahead & (windows[:, 2] > 0) & (windows[:, 3] > 0))
         found = np.full((2 * m, 2), np.nan)
-        poses_all = geometry.link_poses(frames)
+        links = geometry.link_poses(frames)
         for start in range(0, len(todo), _VIEWS_PER_CALL):
             part = todo[start:start + _VIEWS_PER_CALL]
-            pictures = render(geometry, grids, cams[part], windows[part], poses_all[point[part]], balls[point[part]],
-                              colours, self.rendered.samples)
+            if len(part) == 2 * m:  # all of them (the common case: no copies)
+                part = slice(None)
+                pictures = render(geometry, grids, cams, windows, links[point], balls[point], colours,
+                                  self.rendered.samples)
+            else:
+                pictures = render(geometry, grids, cams[part], windows[part], links[point[part]], balls[point[part]],
+                                  colours, self.rendered.samples)
             found[part] = detect(pictures, colour, windows[part, :2], (P, P), self.rendered.min_area)[0]
         for c, grid in enumerate(grids):  # pixel coordinates -> image coordinates (Grid.image)
             out[idx, 2 * c] = (found[c::2, 0] - 0.5 * grid.width) * grid.pitch
