@@ -82,9 +82,9 @@ def test_the_arm_model_ends_at_the_marker(world):
     theta = np.random.default_rng(2).uniform(-1, 1, (20, 3)) + [0.0, 0.5, 1.0]
     frames = world.body.frames(theta)
     assert np.allclose(world.arm.forward(theta), world.scene().marker_centres(frames), atol=1e-12)
-    # The marker sits beyond the end effector along the last segment, clear of it.
+    # The marker sits beyond the end effector along the last segment, two radii clear of its end.
     gap = np.linalg.norm(world.arm.forward(theta) - world.body.forward(theta), axis=1)
-    assert np.allclose(gap, 2 * world.radius)
+    assert np.allclose(gap, 3 * world.radius)
 
 
 def test_targets_are_seen_where_the_pinhole_model_puts_them(world):

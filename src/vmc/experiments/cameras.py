@@ -58,10 +58,11 @@ def marker_poses(world, n: int, rng: np.random.Generator, tries: int = 200) -> n
     return np.concatenate(found)[:n]
 
 
-def centroid_bias(world, n: int = 1000, seed: int = 0) -> Bias:
-    """The marker's centroid against its pinhole projection for n random poses (marker in the box)."""
-    rng = np.random.default_rng(seed)
-    poses = marker_poses(world, n, rng)
+def centroid_bias(world, n: int = 1000, seed: int = 0, poses: np.ndarray | None = None) -> Bias:
+    """The marker's centroid against its pinhole projection for n random poses (marker in the box),
+    or for the given poses (P, L)."""
+    if poses is None:
+        poses = marker_poses(world, n, np.random.default_rng(seed))
     geometry, grids, P = world.scene(), world.grids(), world.rendered.pixels
     bare = dataclasses.replace(geometry, links=())
     frames = world.body.frames(poses)

@@ -11,13 +11,15 @@ from the URDF's own forward kinematics (yourdfpy) at the neutral pose; links fix
 (the base) have frame -1 and stand where `offset` puts them.
 
 The marker is a small ball on the end effector, along the tool direction
-(`ArmModel.tool_direction`) one radius clear of the arm's own geometry there, so that no part of
-the hand or the segment's end cap swallows it: its centre is `marker_offset` from the
-end-effector frame. Nothing is drawn to hold it (a rod would hide a strip of the ball from most
-views: with a rod a third of its radius thick, 85 % of camera 2's views of the 3-joint arm's
-marker had a part hidden, against 17 % without). Visuals of the end-effector link that enclose the
-end-effector point (the red tool ball of the bundled arms) give way to it. The ground is the plane
-under the robot's base.
+(`ArmModel.tool_direction`) two radii clear of the arm's own geometry there, so that no part of
+the hand or the segment's end cap swallows it or hides a rim of it: its centre is `marker_offset`
+from the end-effector frame. (One radius clear, the 3-joint arm's end cap, wider than the ball,
+hid part of it from camera 2 at a quarter of the poses the learner had learnt after 3000 steps,
+which put the centroid 0.45 px off in the median; two radii clear, at none of them.) Nothing is
+drawn to hold it (a rod a third of its radius thick, one radius clear, hid a strip of it from
+85 % of camera 2's views). Visuals of the end-effector link that enclose the end-effector point
+(the red tool ball of the bundled arms) give way to it. The ground is the plane under the robot's
+base.
 """
 
 from __future__ import annotations
@@ -32,8 +34,9 @@ from .urdf import RobotModelError
 
 DEFAULT_COLOUR = np.array([0.7, 0.7, 0.7])  # a visual without a colour of its own
 # The marker sits this many radii clear of the arm's own geometry along the tool direction: a gap
-# between the ball and a coloured link, whose colour would otherwise blend into the ball's edge.
-MARKER_CLEARANCE = 1.0
+# between the ball and a coloured link (whose colour would blend into the ball's edge), and wide
+# enough that a link's rim wider than the ball does not hide part of it from most views.
+MARKER_CLEARANCE = 2.0
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
