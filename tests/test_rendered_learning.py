@@ -177,3 +177,34 @@ def test_the_cameras_live_picture(world):
     for bad in ({"camera": 2}, {"size": (4, 4)}, {"size": (640.5, 480)}, {"network": 1}):
         with pytest.raises(ValueError):
             camera_picture(learner, **{"camera": 0, **bad})
+
+
+def test_the_compiled_rule_learns_the_same_from_a_corrective_move_no_camera_saw():
+    """With ideal cameras too, a corrective move can leave a camera's view (behind a camera above the
+    box): θ_r still learns from the gross move, A_r not — in the compiled kernel as in the NumPy rule."""
+    from vmc import PinholeCamera, StereoPair
+    from vmc.model.learner import compiled_kernel
+
+    if compiled_kernel() is None:
+        pytest.skip("numba is not installed")
+    above = PinholeCamera(position=(0.45, 0.0, 0.5), look_at=(0.3, 0.0, 0.0))
+    config = Config(cameras=StereoPair((above, Config().cameras.cameras[1])))
+    x = np.array([0.3, 0.1, 0.1])
+    results = []
+    for compiled in (True, False):
+        learner = Learner(config)
+        assert learner.kernel_reason is None
+        u = learner.world.look(x[None])[0]
+        learner.w[:] = u  # the gross move is θ_s itself
+        theta_s = np.array([0.2, 0.8, 1.2])
+        learner.theta[:] = theta_s
+        d = u - learner.world.move(theta_s[None])[0]
+        learner.A[:] = np.outer(-theta_s, d) / (d @ d)  # the corrective move goes to θ = 0: straight up
+        assert np.isnan(learner.world.move(np.zeros((1, 3)))[0, :2]).all()  # behind the camera above the box
+        before = learner.A.copy()
+        learner.learn_at(x) if compiled else learner._step(x[None].copy())
+        assert learner.unseen_count[0] == 1 and np.array_equal(learner.A, before)
+        assert not np.allclose(learner.theta, theta_s)
+        results.append(learner)
+    assert np.allclose(results[0].theta, results[1].theta, atol=1e-12)
+    assert np.allclose(results[0].w, results[1].w, atol=1e-12)
