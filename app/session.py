@@ -388,7 +388,8 @@ class Session:
             if trace is not None:
                 (trace, i), path, path_targets = trace, trace[0].positions, trace[0].targets
                 pose, target, final, winner = trace.thetas[i], trace.targets[i], trace.positions[i], int(trace.winners[i])
-                target_u, seen_final = lrn.world.look(target), lrn.world.look(final)
+                # (the images of network 0, the app's one, with learning off: World.look's measure)
+                target_u, seen_final = lrn.world.look(target, 0, True), lrn.world.look(final, 0, True)
             elif reach is not None:
                 pose, target, gross, final = reach.thetas[-1], reach.target, reach.positions[0], reach.positions[-1]
                 winner, target_u, seen_gross, seen_final = reach.winner, reach.target_u, reach.seen[0], reach.seen[-1]
@@ -572,7 +573,7 @@ class Session:
         except ValueError:  # not seen by both cameras
             return None
         return Reach(x.copy(), r["winner"], r["thetas"], r["positions"], r["errors"],
-                     r["inside_workspace"], world.look(x[None])[0], world.look(r["positions"]))
+                     r["inside_workspace"], world.look(x[None], 0, True)[0], world.look(r["positions"], 0, True))
 
 
 def alarm_text(relearn, k: int, step: int) -> str:

@@ -24,10 +24,10 @@ class LinearWorld(World):
 
     P = np.vstack([np.eye(3), np.zeros((1, 3))])
 
-    def look(self, points):
+    def look(self, points, network=None, measure=False):
         return np.asarray(points) @ self.P.T
 
-    def move(self, theta):
+    def move(self, theta, network=None, measure=False):
         return np.asarray(theta) @ self.P.T
 
 
@@ -138,7 +138,7 @@ def test_guard_skips_the_A_update_and_is_counted():
 
 def test_unseen_end_effector_teaches_nothing():
     class BlindArm(World):
-        def move(self, theta):
+        def move(self, theta, network=None, measure=False):
             return np.full(np.shape(theta)[:-1] + (4,), np.nan)
 
     config = Config(lattice_shape=(3, 3, 3), init=InitConfig(kind="book"))

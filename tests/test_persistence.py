@@ -384,7 +384,8 @@ def test_a_map_from_before_the_catch_up_ring_still_loads(tmp_path):
     Config(arm="arm3", seeds=(4, 5, 6), relearn=RelearnConfig()),
     Config(arm="arm5", seeds=(2, 3), lattice_shape=(3, 4, 2)),  # the learned null space's helper state
     Config(arm="arm3", seeds=(0, 1), input_map="gas", lattice_shape=(30, 1, 1)),
-], ids=["arm3-relearn", "arm5", "neural-gas"])
+    Config(arm="arm3", seeds=(7, 8), lattice_shape=(3, 4, 2), sensors=(SensorModel(512, "centroid", 0.3),) * 2),
+], ids=["arm3-relearn", "arm5", "neural-gas", "noisy-sensors"])
 def test_one_network_of_a_map_goes_on_as_it_would_have_in_the_whole(tmp_path, config):
     whole = Learner(config)
     whole.step(1200 if config.relearn is not None else 200)

@@ -91,3 +91,34 @@ def test_learning_converges_through_coarse_cameras():
     learner.step(2500)
     after = positioning_error(learner, 300)[:, 1]
     assert np.all(after < 0.2 * before) and np.all(after < 0.02)
+
+
+def test_each_network_sees_its_own_noise_whichever_networks_learn_beside_it():
+    """Network k's noise comes from its seed alone: the images of seeds (0, 5) in lockstep are, row
+    by row, those of each seed alone, for the K networks' images at once or one network's."""
+    sensor = SensorModel(pixels=512, mode="exact", noise_std=0.5)
+    points = Config().workspace.sample(np.random.default_rng(3), 7)
+    both = World.from_config(Config(seeds=(0, 5), sensors=(sensor, sensor)))
+    alone = [World.from_config(Config(seeds=(s,), sensors=(sensor, sensor))) for s in (0, 5)]
+    together = both.look(np.stack([points, points]))  # (K, M, 4): row k network k's
+    for k, world in enumerate(alone):
+        assert np.array_equal(together[k], world.look(points[None])[0])
+        assert np.array_equal(both.look(points, network=k), world.look(points, network=0))
+    assert not np.array_equal(together[0], together[1])  # two seeds, two noises
+    with pytest.raises(ValueError, match=r"noisy sensors need one row of images per network \(2\), got shape \[7, 4\]"):
+        both.look(points)  # (M, 3) points without a network named: whose images are they?
+
+
+def test_measuring_never_changes_what_a_noisy_learner_learns():
+    """The evaluation's looks draw from a noise stream of their own: evaluating every 50 steps or
+    never, the networks learn the same."""
+    sensor = SensorModel(pixels=512, mode="centroid", noise_std=0.3)
+    config = Config(seeds=(0, 1), lattice_shape=(3, 4, 2), sensors=(sensor, sensor))
+    measured, plain = Learner(config), Learner(config)
+    for _ in range(4):
+        positioning_error(measured, 50)
+        measured.reach([0.3, 0.0, 0.1], network=1)
+        measured.step(50)
+    plain.step(200)
+    for name in ("w", "theta", "A"):
+        np.testing.assert_array_equal(getattr(measured, name), getattr(plain, name), err_msg=name)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import os
 import time
 import warnings
@@ -253,7 +254,8 @@ def figure_state(learner: Learner, network: int = 0, delta: float = 0.03) -> Fig
     w = learner.w[network].copy()
     theta = learner.theta[network]
     A = learner.A[network]
-    _, seen, targets, tripods = jacobian_test(world.arm, world.look, theta, A, delta)
+    see = functools.partial(world.look, network=network, measure=True)  # pictures: learning off
+    _, seen, targets, tripods = jacobian_test(world.arm, see, theta, A, delta)
     box = world.cameras.see(learner.config.workspace.edges())
     return FigureState(learner.t, w, lattice_edges(learner.config.lattice_shape), seen, tripods, targets,
                        box, delta)

@@ -13,6 +13,7 @@ the pictures only; the joint angles come from the learned maps alone.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 
 import numpy as np
@@ -77,11 +78,12 @@ def trace_path(learner: Learner, targets: np.ndarray, network: int = 0, correcti
         raise ValueError(f"targets must have shape (M, 3), got {targets.shape}")
     if not 0 <= network < learner.K:
         raise ValueError(f"network {network} out of range (the learner holds {learner.K})")
-    u = learner.world.look(targets)
+    u = learner.world.look(targets, network=network, measure=True)
     k = slice(network, network + 1)
     from ..model.learner import position
 
-    p = position(learner.w[k], learner.theta[k], learner.A[k], u[None], learner.world.move, corrections,
+    p = position(learner.w[k], learner.theta[k], learner.A[k], u[None],
+                 functools.partial(learner.world.move, network=network, measure=True), corrections,
                  learner.metric[k])
     thetas = p.thetas[-1, 0]
     positions = learner.world.arm.forward(thetas)

@@ -157,14 +157,13 @@ def live_state(learner: Learner) -> dict:
     """
     world = learner.world
     arrays, values = learner_state(learner)
-    sensors = getattr(world, "sensors", None)
     return {
         "arrays": {name: np.array(value, copy=True) for name, value in arrays.items()},
         "values": values,
         "t": int(learner.t),
         "train_rngs": [g.bit_generator.state for g in learner.train_rngs],
         "eval_rngs": [g.bit_generator.state for g in learner.eval_rngs],
-        "sensor_rng": None if sensors is None else sensors.rng.bit_generator.state,
+        "sensor_rngs": sensor_states(world),
         "last": learner.last,
         "schedules": learner.config.schedules,
         "extension": float(world.arm.extension - world.base_arm.extension) if world.extended else None,
@@ -195,8 +194,11 @@ def set_live_state(learner: Learner, state: dict) -> None:
         for g, s in zip(generators, states, strict=True):
             g.bit_generator.state = s
     world = learner.world
-    if state["sensor_rng"] is not None and getattr(world, "sensors", None) is not None:
-        world.sensors.rng.bit_generator.state = state["sensor_rng"]
+    sensors = getattr(world, "sensors", None)
+    if state["sensor_rngs"] is not None and sensors is not None:
+        for generators, states in zip((sensors.rngs, sensors.measure_rngs), state["sensor_rngs"], strict=True):
+            for g, s in zip(generators, states, strict=True):
+                g.bit_generator.state = s
     learner.last = state["last"]
     if state["schedules"] != learner.config.schedules:
         learner.set_schedules(state["schedules"])
@@ -209,6 +211,15 @@ def set_live_state(learner: Learner, state: dict) -> None:
         world.set_cameras(world.base_cameras if cameras == world.base_cameras else cameras)
 
 
+def sensor_states(world) -> list[list[dict]] | None:
+    """The states of the sensors' noise generators, [learning, measuring] with one per network
+    each (None for ideal cameras)."""
+    sensors = getattr(world, "sensors", None)
+    if sensors is None:
+        return None
+    return [[g.bit_generator.state for g in generators] for generators in (sensors.rngs, sensors.measure_rngs)]
+
+
 def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
     """The map file's content for `learner` (what `save_learner` writes)."""
     if learner.diverged.any() and not allow_diverged:
@@ -218,7 +229,6 @@ def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
     world = learner.world
     base = world.base_arm
     arrays, values = learner_state(learner)
-    sensors = getattr(world, "sensors", None)
     header = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -226,7 +236,7 @@ def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
         "t": int(learner.t),
         "extension": float(world.arm.extension - base.extension) if world.extended else None,
         "cameras": encode(world.cameras, where="cameras"),
-        "sensor_rng": None if sensors is None else sensors.rng.bit_generator.state,
+        "sensor_rngs": sensor_states(world),
         "ee_link": base.ee_link,
         "urdf_source": str(learner.config.arm),
         "train_rngs": [g.bit_generator.state for g in learner.train_rngs],
@@ -665,8 +675,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     """A new Learner, exactly as saved (state, step count, generators, arm extension, cameras).
 
     `network`: keep only that network of a map of several (one per seed): a learner of one
-    network that goes on exactly as that network would have in the whole (with ideal cameras;
-    noisy sensors draw from one generator for all networks, so their noise then differs).
+    network that goes on exactly as that network would have in the whole (its sensors' noise
+    included: each network's is its own).
 
     Raises MapFileError (one line) if the file is missing, truncated, corrupted, foreign, from a
     newer vmc, or inconsistent; nothing outside the new learner is changed in any case. With
@@ -684,7 +694,11 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         values = {k: decode(v) for k, v in dict(header.get("values") or {}).items()}
         train_rngs = [_generator(s) for s in header["train_rngs"]]
         eval_rngs = [_generator(s) for s in header["eval_rngs"]]
-        sensor_rng = _generator(header["sensor_rng"]) if header.get("sensor_rng") is not None else None
+        # (A map from before the noise was per network holds one "sensor_rng" for all its networks,
+        # which cannot be split: its networks' noise starts afresh from their seeds.)
+        sensor_rngs = header.get("sensor_rngs")
+        if sensor_rngs is not None:
+            sensor_rngs = [[_generator(s) for s in states] for states in sensor_rngs]
     except (ConfigError, RobotModelError) as exc:
         raise MapFileError(f"{path}: the saved configuration is refused: {_first_line(exc)}") from None
     except (TypeError, ValueError, KeyError, AttributeError, ImportError) as exc:
@@ -716,7 +730,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     if not isinstance(t, int) or isinstance(t, bool) or t < 0:
         raise MapFileError(f"{path} is corrupted (step count {t!r})")
     K, N, L = len(config.seeds), config.n_nodes, arm.n_joints
-    if not (len(train_rngs) == len(eval_rngs) == K):
+    if not (len(train_rngs) == len(eval_rngs) == K) or sensor_rngs is not None and (
+            len(sensor_rngs) != 2 or any(len(g) != K for g in sensor_rngs)):
         raise MapFileError(f"{path} is corrupted (needs {K} generator states of each kind)")
     expected = {"w": (K, N, 4), "theta": (K, N, L), "A": (K, N, L, 4), "metric": (K, 4),
                 "guard_count": (K,), "unseen_count": (K,), "diverged_at": (K,)}
@@ -731,6 +746,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         network = int(network)
         config = config.replace(seeds=(config.seeds[network],))
         train_rngs, eval_rngs = [train_rngs[network]], [eval_rngs[network]]
+        if sensor_rngs is not None:
+            sensor_rngs = [[g[network]] for g in sensor_rngs]
     healthy = state["diverged_at"] < 0
     for name in ("w", "theta", "A", "metric"):
         if not allow_nonfinite and not np.all(np.isfinite(state[name][healthy])):
@@ -781,8 +798,8 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
     learner.last = None
     if cameras != config.cameras:  # moved while learning (World.shift_camera)
         learner.world.cameras = cameras
-    if sensor_rng is not None and getattr(learner.world, "sensors", None) is not None:
-        learner.world.sensors.rng = sensor_rng
+    if sensor_rngs is not None and getattr(learner.world, "sensors", None) is not None:
+        learner.world.sensors.rngs, learner.world.sensors.measure_rngs = sensor_rngs
     if extension is not None:
         try:
             learner.world.extend_last_segment(float(extension))

@@ -31,9 +31,10 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     def move(theta):
         p = world.arm.forward(theta)
         ends.append(p)
-        return world.look(p)  # what World.move returns, without computing the arm twice
+        return world.look(p, measure=True)  # what World.move returns, without computing the arm twice
 
-    position(learner.w, learner.theta, learner.A, world.look(targets), move, corrections, learner.metric)
+    position(learner.w, learner.theta, learner.A, world.look(targets, measure=True), move, corrections,
+             learner.metric)
     ends = np.stack(ends)
     dist = np.linalg.norm(ends - targets[None], axis=-1)
     return dist.mean(axis=-1).T

@@ -39,11 +39,11 @@ def initial_state(config, world, rngs) -> tuple[np.ndarray, np.ndarray, np.ndarr
         for k in range(K)[ks]:
             rng = rngs[k]
             # What the cameras see of the work space: the images of presented targets.
-            seen_targets = world.look(config.workspace.sample(rng, 2000))
+            seen_targets = world.look(config.workspace.sample(rng, 2000), network=k)
             metric[k] = camera_metric(config.metric, seen_targets)
             box_lo, box_hi = image_box(seen_targets)
             w[k] = box_lo + rng.random((N, 4)) * (box_hi - box_lo)
-            theta[k] = sample_poses(world, rng, low, high, seen_targets, init.kind, N)
+            theta[k] = sample_poses(world, rng, low, high, seen_targets, init.kind, N, network=k)
             A[k] = rng.uniform(-init.a_scale, init.a_scale, (N, L, 4))
 
     per_network(K, K >= 2, init_networks)
@@ -68,8 +68,8 @@ def camera_metric(kind: str, seen_targets: np.ndarray) -> np.ndarray:
     return np.repeat((spread[0] / spread) ** 2, 2)
 
 
-def sample_poses(world, rng, low, high, seen_targets, kind, n, batch=4096, tries=400) -> np.ndarray:
-    """`n` random poses (n, L) within [low, high] that the cameras accept.
+def sample_poses(world, rng, low, high, seen_targets, kind, n, batch=4096, tries=400, network=0) -> np.ndarray:
+    """`n` random poses (n, L) within [low, high] that the cameras accept (those of network `network`).
 
     "workspace": the end effector is seen where targets are seen: its image lies within the
     typical target spacing of some presented target's image (two views pin down a 3-D point,
@@ -96,7 +96,7 @@ def sample_poses(world, rng, low, high, seen_targets, kind, n, batch=4096, tries
         # depend on the others, and the generator has drawn the whole batch all the same).
         for start in range(0, batch, _POSE_BLOCK):
             th = poses[start:start + _POSE_BLOCK]
-            v = world.move(th)
+            v = world.move(th, network=network)
             ok = np.all(np.isfinite(v), axis=-1)
             if kind == "workspace":
                 vv = np.where(ok[:, None], v, 0.0)

@@ -13,6 +13,7 @@ camera poses enter learning.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 
 import numpy as np
@@ -344,7 +345,8 @@ class Learner:
             u = np.broadcast_to(u, (self.K,) + u.shape)
         if u.size >= 256 and corrections >= 0 and self._world_kernel_reason() is None:  # many: compiled
             return Positioning(*compiled_kernel().position(self, u, corrections)[0])
-        return position(self.w, self.theta, self.A, u, self.world.move, corrections, self.metric)
+        return position(self.w, self.theta, self.A, u, functools.partial(self.world.move, measure=True),
+                        corrections, self.metric)
 
     def reach(self, target_xyz, corrections: int = 1, network: int = 0) -> dict:
         """Reach one 3-D target with network `network`: joint angles and errors of each move.
@@ -352,12 +354,12 @@ class Learner:
         The target's 3-D position is used only to make its camera image and to measure the error.
         """
         x = np.asarray(target_xyz, dtype=float).reshape(1, 3)
-        u = self.world.look(x)
+        u = self.world.look(x, network=network, measure=True)
         if not np.all(np.isfinite(u)):
             raise ValueError(f"target {x[0].tolist()} is not seen by both cameras")
         k = slice(network, network + 1)
-        p = position(self.w[k], self.theta[k], self.A[k], u[None], self.world.move, corrections,
-                     self.metric[k])
+        p = position(self.w[k], self.theta[k], self.A[k], u[None],
+                     functools.partial(self.world.move, network=network, measure=True), corrections, self.metric[k])
         thetas = p.thetas[:, 0, 0]
         ends = self.world.arm.forward(thetas)
         return {

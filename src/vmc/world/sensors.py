@@ -10,7 +10,10 @@ default (None) it is fitted once to the image of the work space with a margin, s
 pixels cover what it has to see (a camera that is later shifted keeps its sensor).
 
 `SensorArray` holds the resolved sensors of a stereo pair and is applied inside `World.look` and
-`World.move`: the learner sees only the sensor output.
+`World.move`: the learner sees only the sensor output. Its noise comes from generators of each
+network's own (seeded from its seed alone), so a network sees the same noise whichever networks
+learn beside it and in whatever order threads run them; what it sees while learning and what it
+sees when measured (learning off) are two streams, so measuring never changes a run.
 """
 
 from __future__ import annotations
@@ -97,23 +100,37 @@ class SensorModel:
         if self.noise_std > 0:
             if rng is None:
                 raise ValueError("a noisy sensor needs a random generator")
-            uv = uv + rng.normal(0.0, self.noise_std * self.pixel, np.shape(uv))
+            return self.quantise(self.noisy(uv, rng.standard_normal(np.shape(uv))))
         return self.quantise(uv)
+
+    def noisy(self, uv: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Ideal coordinates (..., 2) plus the noise that standard normal draws (..., 2) make."""
+        return uv + (self.noise_std * self.pixel) * normals
+
+
+# Each network's noise generators are children of its seed's SeedSequence, after those the learner
+# spawns itself (0-2: initial state, training targets, evaluation targets; 3: a redundant arm's
+# exploration): 4 while learning, 5 when measured.
+_LEARNING, _MEASURING = 4, 5
 
 
 @dataclasses.dataclass
 class SensorArray:
-    """The two resolved sensors of a stereo pair (None: an ideal camera) and the noise generator."""
+    """The two resolved sensors of a stereo pair (None: an ideal camera) and the noise generators.
+
+    rngs[k] draws network k's noise while it learns (and while its initial state is drawn),
+    measure_rngs[k] when it is measured or drawn with learning off.
+    """
 
     sensors: tuple[SensorModel | None, SensorModel | None]
-    rng: np.random.Generator
+    rngs: list[np.random.Generator]
+    measure_rngs: list[np.random.Generator]
 
     @classmethod
-    def fit(cls, sensors, cameras, workspace, seed) -> "SensorArray":
+    def fit(cls, sensors, cameras, workspace, seeds) -> "SensorArray":
         """Resolve each sensor's `half_width` to the work space's image (times its margin).
 
-        `seed` (an int or a sequence of ints, e.g. the config's seeds) seeds the image noise; the
-        noise of all networks learning in lockstep comes from this one generator.
+        `seeds` (the config's seeds, one per network) seed each network's own noise generators.
         """
         if len(sensors) != 2:
             _fail(f"sensors must give one SensorModel (or None) per camera, got {len(sensors)}")
@@ -126,15 +143,38 @@ class SensorArray:
                 extent = float(np.nanmax(np.abs(camera.project(points))))
                 sensor = dataclasses.replace(sensor, half_width=sensor.margin * extent)
             resolved.append(sensor)
-        return cls(tuple(resolved), np.random.default_rng(np.random.SeedSequence(seed)))
+        return cls(tuple(resolved), *noise_generators(seeds))
 
-    def apply(self, u: np.ndarray) -> np.ndarray:
-        """Ideal stereo images u (..., 4) -> what the two sensors report (..., 4)."""
+    @property
+    def noisy(self) -> bool:
+        return any(s is not None and s.noise_std > 0 for s in self.sensors)
+
+    def apply(self, u: np.ndarray, network: int | None = None, measure: bool = False) -> np.ndarray:
+        """Ideal stereo images u -> what the two sensors report, of the same shape (..., 4).
+
+        network None: u is (K, ..., 4), network k's images in row k, each row noised from that
+        network's generator (any shape for a single network); an int: all of u is that network's.
+        `measure`: the measuring stream.
+        """
         out = np.array(u, dtype=float, copy=True)
+        normals = self._normals(out.shape, network, measure) if self.noisy else None
         for c, sensor in enumerate(self.sensors):
             if sensor is not None:
-                out[..., 2 * c:2 * c + 2] = sensor.read(out[..., 2 * c:2 * c + 2], self.rng)
+                uv = out[..., 2 * c:2 * c + 2]
+                if sensor.noise_std > 0:
+                    uv = sensor.noisy(uv, normals[..., 2 * c:2 * c + 2])
+                out[..., 2 * c:2 * c + 2] = sensor.quantise(uv)
         return out
+
+    def _normals(self, shape: tuple, network: int | None, measure: bool) -> np.ndarray:
+        """Standard normal draws of `shape`, each network's from its own generator."""
+        rngs = self.measure_rngs if measure else self.rngs
+        if network is not None or len(rngs) == 1:  # (one network's: rows or not, the same draws)
+            return rngs[network or 0].standard_normal(shape)
+        if len(shape) < 2 or shape[0] != len(rngs):
+            raise ValueError(f"noisy sensors need one row of images per network ({len(rngs)}), got shape "
+                             f"{list(shape)}; name the network (network=k) for the images of one")
+        return np.stack([rng.standard_normal(shape[1:]) for rng in rngs])
 
     def describe(self) -> str:
         parts = []
@@ -145,6 +185,13 @@ class SensorArray:
                 parts.append(f"camera {c + 1}: {s.pixels} px over ±{s.half_width:.4g} ({s.pixel:.3g}/px), "
                              f"{s.mode}, noise {s.noise_std:g} px")
         return "; ".join(parts)
+
+
+def noise_generators(seeds) -> tuple[list[np.random.Generator], list[np.random.Generator]]:
+    """(learning, measuring) noise generators, one of each per seed, each from its seed alone."""
+    def child(seed, key):
+        return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(key,)))
+    return [child(s, _LEARNING) for s in seeds], [child(s, _MEASURING) for s in seeds]
 
 
 def parse_sensor(text: str) -> SensorModel:

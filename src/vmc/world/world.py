@@ -3,6 +3,10 @@
 This is ground truth. The learner talks to it through two calls only: `look` (where the cameras
 see a target) and `move` (command joint angles, get back where the cameras see the end
 effector). Positions in 3-D, segment lengths and camera poses serve evaluation and pictures.
+
+Both take the images of K networks at once, network k's in row k (each network's camera noise is
+its own, vmc.world.sensors), or those of one (`network=k`); `measure=True` marks a look with
+learning off (evaluation, reaching, pictures), whose noise is a stream of its own.
 """
 
 from __future__ import annotations
@@ -49,14 +53,16 @@ class World:
 
     # --- what the learner may call ---------------------------------------------------------
 
-    def look(self, points: np.ndarray) -> np.ndarray:
-        """Camera images u (..., 4) of world points (..., 3)."""
+    def look(self, points: np.ndarray, network: int | None = None, measure: bool = False) -> np.ndarray:
+        """Camera images u (..., 4) of world points (..., 3): (K, ..., 3) row k network k's, or all
+        network `network`'s (what tells them apart is the sensors' noise)."""
         if self.sensors is not None:
-            return self.sensors.apply(self.cameras.see(points))
+            return self.sensors.apply(self.cameras.see(points), network, measure)
         return self.cameras.see(points)
 
-    def move(self, theta: np.ndarray) -> np.ndarray:
-        """Command joint angles (..., L); return where the cameras see the end effector (..., 4)."""
+    def move(self, theta: np.ndarray, network: int | None = None, measure: bool = False) -> np.ndarray:
+        """Command joint angles (..., L); return where the cameras see the end effector (..., 4).
+        The networks as for `look`."""
         theta = np.asarray(theta, dtype=float)
         if self.fused and theta.size <= _FEW * theta.shape[-1]:
             # A few configurations (a learning step): arm and cameras as one multilinear map.
@@ -65,7 +71,7 @@ class World:
             u = self.cameras.divide(pc)
         else:
             u = self.cameras.see(self.arm.forward(theta))
-        return u if self.sensors is None else self.sensors.apply(u)
+        return u if self.sensors is None else self.sensors.apply(u, network, measure)
 
     @property
     def fused(self) -> bool:
