@@ -76,3 +76,92 @@ def test_a_urdf_with_too_many_joints_for_the_scene_is_one_line(monkeypatch, tmp_
 def test_the_limits_read_this_machine():
     assert limits.available_memory() > 0
     assert limits.size_text(1.5 * 2**40) == "1.5 TiB" and limits.count_text(262144) == "262 144"
+
+
+def test_a_process_held_to_less_memory_than_the_machine_refuses_in_one_line(tmp_path):
+    """Under `ulimit -v 2000000` (RLIMIT_AS, set in the child alone) a lattice that the machine's
+    memory would take but the process's address space cannot is refused before anything is built,
+    naming the limit (it once passed the check and died in a MemoryError traceback)."""
+    import resource
+    import subprocess
+    import sys
+
+    cap = 2 << 30
+
+    def lower():
+        resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "vmc.cli", "curve", "--out", str(out), "--lattice", "26x26x26",
+                           "--seeds", "1", "--steps", "1", "--quiet"], preexec_fn=lower, capture_output=True,
+                          text=True, timeout=120)
+    err = done.stderr
+    assert done.returncode == 2 and err.count("\n") == 1, err
+    assert re.fullmatch(r"vmc: error: --lattice 26x26x26: 17 576 nodes need 9.21 GiB for the lattice distances; "
+                        r"at most [\d ]+ nodes fit here[^\n]*\n", err), err
+    if limits.machine_memory() > cap:  # the process's limit is the tighter one: named
+        assert err.endswith("fit here (under this process's address-space limit, ulimit -v)\n"), err
+        fit = int(re.search(r"at most ([\d ]+) nodes", err).group(1).replace(" ", ""))
+        assert fit * fit * 32 <= cap // 2  # within half of what the limit leaves
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("version", ["v1", "v2"])
+def test_a_memory_cgroup_limit_holds_the_budget(tmp_path, version, monkeypatch):
+    """The cgroup's limit (v2 memory.max, v1 memory.limit_in_bytes) less what it uses, plus the page
+    cache it could reclaim; a parent's tighter limit counts too, "max" and v1's huge number do not."""
+    proc = tmp_path / "proc"
+    proc.mkdir()
+    if version == "v2":
+        (proc / "cgroup").write_text("0::/user.slice/job\n")
+        base = tmp_path / "cg"
+        (base / "user.slice" / "job").mkdir(parents=True)
+        (base / "cgroup.controllers").write_text("memory\n")
+        (base / "user.slice" / "memory.max").write_text("max\n")
+        job = base / "user.slice" / "job"
+        (job / "memory.max").write_text(str(3 * GIB))
+        (job / "memory.current").write_text(str(GIB))
+        (job / "memory.stat").write_text(f"anon 1\ninactive_file {GIB // 2}\n")
+        name = "memory.max"
+    else:
+        (proc / "cgroup").write_text("5:cpu:/\n4:memory:/box/job\n0::/\n")
+        base = tmp_path / "cg"
+        job = base / "memory" / "box" / "job"
+        job.mkdir(parents=True)
+        (job / "memory.limit_in_bytes").write_text("9223372036854771712\n")  # no limit here
+        (job.parent / "memory.limit_in_bytes").write_text(str(3 * GIB))
+        (job.parent / "memory.usage_in_bytes").write_text(str(GIB))
+        (job.parent / "memory.stat").write_text(f"cache 5\ntotal_inactive_file {GIB // 2}\n")
+        name = "memory.limit_in_bytes"
+    found = limits.cgroup_limits(str(base), str(proc))
+    assert found == [(GIB * 5 // 2, f"this cgroup's memory limit, {name}")]
+    monkeypatch.setattr(limits, "cgroup_limits", lambda: found)
+    monkeypatch.setattr(limits, "machine_memory", lambda: 8 * GIB)
+    monkeypatch.setattr(limits, "process_limits", lambda: [])
+    assert limits.available_memory() == GIB * 5 // 2
+    with pytest.raises(limits.LimitError, match=r"fit here \(under this cgroup's memory limit, memory\.[a-z_.]+\)$"):
+        limits.check_lattice(100_000, "--nodes 100000")
+
+
+def test_without_limits_the_machine_s_memory_is_the_budget(tmp_path, monkeypatch):
+    (tmp_path / "cgroup").write_text("0::/\n")
+    assert limits.cgroup_limits(str(tmp_path / "none"), str(tmp_path)) == []
+    monkeypatch.setattr(limits, "machine_memory", lambda: 8 * GIB)
+    monkeypatch.setattr(limits, "process_limits", lambda: [])
+    monkeypatch.setattr(limits, "cgroup_limits", lambda: [])
+    assert limits.available_memory() == 8 * GIB and limits.here() == "here"
+
+
+def test_memory_that_runs_out_past_the_checks_is_one_line(monkeypatch, tmp_path, capsys):
+    """The estimates are the big arrays, not every byte: a MemoryError they did not foresee is one
+    line, status 1, not a traceback."""
+    import vmc.experiments.curves as curves
+
+    def short(*args, **kwargs):
+        raise MemoryError("Unable to allocate 6.90 GiB for an array with shape (17576, 17576, 3) and data type float64")
+
+    monkeypatch.setattr(curves, "run_curve", short)
+    code = main(["curve", "--out", str(tmp_path / "o"), "--seeds", "1", "--steps", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1 and err == ("vmc: error: out of memory (Unable to allocate 6.90 GiB for an array with shape "
+                                 "(17576, 17576, 3) and data type float64); try smaller sizes\n"), err

@@ -652,6 +652,11 @@ def main(argv: list[str] | None = None) -> int:
     except OutputError as exc:
         print(f"vmc: error: {exc}", file=sys.stderr)
         return 1
+    except MemoryError as exc:  # past the size checks (vmc.core.limits): their estimates are not every byte
+        if os.environ.get("VMC_DEBUG"):
+            raise
+        print(f"vmc: error: out of memory ({first_line(exc)}); try smaller sizes", file=sys.stderr)
+        return 1
     except (ValueError, RuntimeError) as exc:  # ExperimentError, DivergenceError, no matplotlib, ...
         if os.environ.get("VMC_DEBUG"):
             raise
