@@ -7,12 +7,13 @@ import io
 import json
 import os
 import struct
+import warnings
 import zipfile
 
 import numpy as np
 import pytest
 
-from vmc import Config, Learner
+from vmc import Config, InitConfig, Learner
 from vmc.cli import main
 from vmc.io.maps import MapFileError, load_learner, map_networks, save_learner
 
@@ -164,3 +165,47 @@ def test_an_npy_type_numpy_does_not_have_is_refused(good, tmp_path):
     members = _members(good)
     members["state/w.npy"] = members["state/w.npy"].replace(b"'<f8'", b"'<u3'", 1)  # once a TypeError
     _refused(_write(tmp_path / "u3.npz", members), "member 'state/w.npy' has a malformed .npy header")
+
+
+def _with_state(good, tmp_path, name, **arrays):
+    members = _members(good)
+    for key, change in arrays.items():
+        value = np.load(io.BytesIO(members[f"state/{key}.npy"]))
+        members[f"state/{key}.npy"] = _npy(change(value))
+    return _write(tmp_path / name, members)
+
+
+def test_a_map_of_huge_numbers_is_refused_not_reached_with(good, tmp_path, capsys):
+    """w, θ and A all 1e200 (once `vmc reach` printed θ = (-inf, -inf, -inf), error nan and three
+    RuntimeWarnings, status 0): values no learner has, refused in one line like NaN."""
+    huge = _with_state(good, tmp_path, "huge.npz", **{k: lambda v: np.full_like(v, 1e200) for k in ("w", "theta", "A")})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning on the way
+        code = main(["reach", "--map", str(huge), "0.3", "0.1", "0.1"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err == (
+        f"vmc: error: {huge} is corrupted (w holds 1e+200; a learner's stays within ±1.02e+05, "
+        "1e+06 times the work space's image)\n"), err
+
+
+@pytest.mark.parametrize("name, change, fragment", [
+    ("theta", lambda v: v + 2e6, "theta holds 2e+06; a learner's stays within ±1e+06, the learner's guard"),
+    ("A", lambda v: v * 0 + 5e9, "A holds 5e+09; a learner's stays within ±1e+09, the learner's guard and its init"),
+    ("w", lambda v: v * 1e7, "w holds"),
+    ("metric", lambda v: -v, "a camera's weight is > 0"),
+    ("metric", lambda v: v * 1e101, "a learner's stays within ±1e+100, a camera's weight"),
+])
+def test_values_beyond_any_learner_s_are_refused(good, tmp_path, name, change, fragment):
+    _refused(_with_state(good, tmp_path, f"{name}.npz", **{name: change}), "is corrupted (", fragment)
+
+
+def test_what_a_learner_may_have_still_loads(tmp_path):
+    """A learner before its first step holds its init's A (an --a-range of 1e12 is allowed, and
+    diverges at once); a diverged network's frozen state is not checked: both load."""
+    learner = Learner(Config(lattice_shape=(3, 4, 2), seeds=(0, 1), init=InitConfig(a_range=1e12)))
+    loaded = load_learner(save_learner(learner, tmp_path / "wide"))
+    assert np.array_equal(loaded.A, learner.A) and np.abs(loaded.A).max() > 1e9
+    learner.step(1)
+    assert learner.diverged.all()
+    learner.A[0] = 1e200  # (a diverged network's state is evidence, not used)
+    assert load_learner(save_learner(learner, tmp_path / "diverged", allow_diverged=True)).diverged.all()

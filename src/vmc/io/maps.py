@@ -45,6 +45,7 @@ import numpy as np
 from ..core import limits
 from ..world.cameras import StereoPair
 from ..core.checks import first_line as _first_line
+from ..model import guards
 from ..model.config import Config, ConfigError
 from ..model.learner import Learner
 from ..world.robot import ArmModel, RobotModelError
@@ -748,13 +749,10 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         train_rngs, eval_rngs = [train_rngs[network]], [eval_rngs[network]]
         if sensor_rngs is not None:
             sensor_rngs = [[g[network]] for g in sensor_rngs]
-    healthy = state["diverged_at"] < 0
-    for name in ("w", "theta", "A", "metric"):
-        if not allow_nonfinite and not np.all(np.isfinite(state[name][healthy])):
-            raise MapFileError(f"{path} is corrupted ({name} holds NaN or inf)")
-
     if not isinstance(cameras, StereoPair):
         raise MapFileError(f"{path} is corrupted (its cameras are a {type(cameras).__name__})")
+    if not allow_nonfinite:
+        _check_values(path, state, config, cameras)
     world = World(arm, config.cameras, config.workspace)
     if getattr(config, "sensors", None) is not None:  # as World.from_config builds them
         from ..world.sensors import SensorArray
@@ -806,6 +804,38 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         except (TypeError, ValueError) as exc:
             raise MapFileError(f"{path} is corrupted (arm extension {extension!r}: {_first_line(exc)})") from None
     return learner
+
+
+# w_r moves towards the images of targets (steps 6: ε h_rs <= 1), so it stays among them: a map's w
+# beyond this many times the largest image coordinate of the work space is no learner's.
+W_IMAGE_FACTOR = 1e6
+METRIC_LIMIT = 1e100  # the camera metric's weights: ratios of image spreads, > 0
+
+
+def _check_values(path: Path, state: dict, config: Config, cameras: StereoPair) -> None:
+    """Refuse state no learner has, in its networks not marked diverged: NaN or inf, θ or A beyond
+    the bounds at which the learner's guard stops a network (vmc.model.guards; A may start larger,
+    at the init's range, until its first step), w far outside the images of the work space, a
+    metric that is not a positive weight. Such a map would reach with overflowing numbers."""
+    healthy = state["diverged_at"] < 0
+    corners = config.workspace.corners()
+    with np.errstate(all="ignore"):
+        extent = max(float(np.nanmax(np.abs(pair.see(corners)), initial=0.0)) for pair in (config.cameras, cameras))
+    bounds = {"w": (W_IMAGE_FACTOR * extent, f"{W_IMAGE_FACTOR:g} times the work space's image"),
+              "theta": (guards.THETA_LIMIT, "the learner's guard"),
+              "A": (max(guards.A_LIMIT, config.init.a_scale), "the learner's guard and its init"),
+              "metric": (METRIC_LIMIT, "a camera's weight")}
+    for name, (bound, why) in bounds.items():
+        values = np.asarray(state[name][healthy], dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise MapFileError(f"{path} is corrupted ({name} holds NaN or inf)")
+        largest = float(np.abs(values).max(initial=0.0))
+        if largest >= bound:
+            raise MapFileError(f"{path} is corrupted ({name} holds {largest:.3g}; a learner's stays within "
+                               f"±{bound:.3g}, {why})")
+    if np.any(state["metric"][healthy] <= 0):
+        raise MapFileError(f"{path} is corrupted (metric holds {float(state['metric'][healthy].min()):.3g}; "
+                           f"a camera's weight is > 0)")
 
 
 def _one_network(state: dict, values: dict, fresh_arrays: dict, fresh_values: dict, K: int, k: int):
