@@ -74,3 +74,44 @@ def test_the_app_stops_on_an_error_that_is_not_finite():
         assert "nan" not in progress_line(snap)
     finally:
         session.close()
+
+
+def test_a_learner_diverged_past_the_guard_is_never_saved(tmp_path):
+    """A state no learner has (NaN, or 1e200 as a hostile map held), not yet marked diverged by a
+    learning step: save_learner refuses it as it refuses a diverged learner, and writes nothing
+    (the app once saved it: "saved map UPPER.npz (step 500)", with diverged_at = -1 in the file)."""
+    from vmc import Config, Learner
+    from vmc.io.maps import MapFileError, save_learner
+
+    learner = Learner(Config(lattice_shape=(3, 4, 2), seeds=(4, 5)))
+    learner.step(5)
+    good = save_learner(learner, tmp_path / "good")
+    before = good.read_bytes()
+    for name, value in (("theta", np.nan), ("A", 1e200), ("w", -np.inf)):
+        broken = Learner(Config(lattice_shape=(3, 4, 2), seeds=(4, 5)))
+        broken.step(5)
+        getattr(broken, name)[1] = value
+        with pytest.raises(MapFileError) as info:
+            save_learner(broken, good)
+        assert str(info.value).startswith(f"not saving: learning diverged (seed 5 at step 5: its {name} holds "), info.value
+        assert good.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["good.npz"]
+
+
+def test_the_app_does_not_save_a_network_whose_error_is_not_finite(tmp_path):
+    from app.session import Session
+    from vmc.io.maps import MapFileError
+
+    session = Session("arm3", 0, eval_targets=20, process=False)
+    try:
+        session.step(10)
+        with session._lock:
+            session.learner.theta[0, :] = np.nan  # not yet seen by a learning step: the measurement finds it
+        session.extend()
+        assert session.snapshot().message.startswith("learning stopped: learning diverged (seed 0 at step 10)")
+        assert session.learner.diverged_at[0] == -1  # the guard never saw it
+        with pytest.raises(MapFileError, match=r"^not saving: learning diverged \(seed 0 at step 10: its theta "
+                                               r"holds NaN or inf\); Reset, or save with allow_diverged$"):
+            session.save_map(tmp_path / "UPPER.npz")
+        assert not (tmp_path / "UPPER.npz").exists()
+    finally:
+        session.close()

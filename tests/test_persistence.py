@@ -412,7 +412,9 @@ def test_one_network_of_a_map_goes_on_as_it_would_have_in_the_whole(tmp_path, co
 def test_a_map_in_memory_with_nan_loads_only_when_allowed():
     learner = Learner(Config(arm="arm3", seeds=(0,)))
     learner.A[0, 0] = np.nan  # not yet found diverged: a copy for the learner process to find out
-    data = map_bytes(learner)
+    with pytest.raises(MapFileError, match=r"^not saving: learning diverged \(seed 0 at step 0: its A holds NaN or inf\)"):
+        map_bytes(learner)  # never saved as a map ...
+    data = map_bytes(learner, allow_diverged=True)  # ... but copied to the learner process (app/learner_link.py)
     with pytest.raises(MapFileError, match=r"^in memory is corrupted \(A holds NaN or inf\)$"):
         load_learner("in memory", data)
     copy = load_learner("in memory", data, allow_nonfinite=True)

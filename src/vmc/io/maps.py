@@ -223,10 +223,15 @@ def sensor_states(world) -> list[list[dict]] | None:
 
 def map_bytes(learner: Learner, *, allow_diverged: bool = False) -> bytes:
     """The map file's content for `learner` (what `save_learner` writes)."""
-    if learner.diverged.any() and not allow_diverged:
-        idx = np.flatnonzero(learner.diverged)
-        where = ", ".join(f"seed {learner.config.seeds[i]} at step {learner.diverged_at[i]}" for i in idx)
-        raise MapFileError(f"not saving: learning diverged ({where}); Reset, or save with allow_diverged")
+    if not allow_diverged:
+        problem = implausible_state(vars(learner), learner.config, learner.world.cameras)
+        if learner.diverged.any():
+            idx = np.flatnonzero(learner.diverged)
+            where = ", ".join(f"seed {learner.config.seeds[i]} at step {learner.diverged_at[i]}" for i in idx)
+        elif problem is not None:  # diverged past the guard (e.g. found by an evaluation): never saved either
+            where = f"seed {learner.config.seeds[problem[0]]} at step {learner.t}: its {problem[1]}"
+        if learner.diverged.any() or problem is not None:
+            raise MapFileError(f"not saving: learning diverged ({where}); Reset, or save with allow_diverged")
     world = learner.world
     base = world.base_arm
     arrays, values = learner_state(learner)
@@ -751,8 +756,9 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
             sensor_rngs = [[g[network]] for g in sensor_rngs]
     if not isinstance(cameras, StereoPair):
         raise MapFileError(f"{path} is corrupted (its cameras are a {type(cameras).__name__})")
-    if not allow_nonfinite:
-        _check_values(path, state, config, cameras)
+    problem = None if allow_nonfinite else implausible_state(state, config, cameras)
+    if problem is not None:
+        raise MapFileError(f"{path} is corrupted ({problem[1]})")
     world = World(arm, config.cameras, config.workspace)
     if getattr(config, "sensors", None) is not None:  # as World.from_config builds them
         from ..world.sensors import SensorArray
@@ -812,12 +818,13 @@ W_IMAGE_FACTOR = 1e6
 METRIC_LIMIT = 1e100  # the camera metric's weights: ratios of image spreads, > 0
 
 
-def _check_values(path: Path, state: dict, config: Config, cameras: StereoPair) -> None:
-    """Refuse state no learner has, in its networks not marked diverged: NaN or inf, θ or A beyond
-    the bounds at which the learner's guard stops a network (vmc.model.guards; A may start larger,
-    at the init's range, until its first step), w far outside the images of the work space, a
-    metric that is not a positive weight. Such a map would reach with overflowing numbers."""
-    healthy = state["diverged_at"] < 0
+def implausible_state(state: dict, config: Config, cameras: StereoPair) -> tuple[int, str] | None:
+    """The first network not marked diverged whose state no learner has, and what is wrong with
+    it ("theta holds NaN or inf"); None if there is none. What no learner has: NaN or inf; θ or A
+    beyond the bounds at which the learner's guard stops a network (vmc.model.guards; A may start
+    larger, at the init's range, until its first step); w far outside the images of the work
+    space; a metric that is not a positive weight. Such state reaches with overflowing numbers."""
+    healthy = np.asarray(state["diverged_at"]) < 0
     corners = config.workspace.corners()
     with np.errstate(all="ignore"):
         extent = max(float(np.nanmax(np.abs(pair.see(corners)), initial=0.0)) for pair in (config.cameras, cameras))
@@ -826,16 +833,18 @@ def _check_values(path: Path, state: dict, config: Config, cameras: StereoPair) 
               "A": (max(guards.A_LIMIT, config.init.a_scale), "the learner's guard and its init"),
               "metric": (METRIC_LIMIT, "a camera's weight")}
     for name, (bound, why) in bounds.items():
-        values = np.asarray(state[name][healthy], dtype=float)
-        if not np.all(np.isfinite(values)):
-            raise MapFileError(f"{path} is corrupted ({name} holds NaN or inf)")
-        largest = float(np.abs(values).max(initial=0.0))
-        if largest >= bound:
-            raise MapFileError(f"{path} is corrupted ({name} holds {largest:.3g}; a learner's stays within "
-                               f"±{bound:.3g}, {why})")
-    if np.any(state["metric"][healthy] <= 0):
-        raise MapFileError(f"{path} is corrupted (metric holds {float(state['metric'][healthy].min()):.3g}; "
-                           f"a camera's weight is > 0)")
+        values = np.asarray(state[name], dtype=float).reshape(len(healthy), -1)
+        finite = np.isfinite(values).all(-1)
+        if not finite[healthy].all():
+            return int(np.flatnonzero(healthy & ~finite)[0]), f"{name} holds NaN or inf"
+        largest = np.abs(values).max(-1, initial=0.0)
+        if (largest[healthy] >= bound).any():
+            k = int(np.flatnonzero(healthy & (largest >= bound))[0])
+            return k, f"{name} holds {largest[k]:.3g}; a learner's stays within ±{bound:.3g}, {why}"
+        if name == "metric" and (values.min(-1)[healthy] <= 0).any():
+            k = int(np.flatnonzero(healthy & (values.min(-1) <= 0))[0])
+            return k, f"metric holds {values[k].min():.3g}; a camera's weight is > 0"
+    return None
 
 
 def _one_network(state: dict, values: dict, fresh_arrays: dict, fresh_values: dict, K: int, k: int):
