@@ -6,10 +6,13 @@ and tests/test_persistence.py for map files).
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from vmc import ArmModel, Config, DivergenceError, InitConfig, Learner, RobotModelError
+from vmc import ArmModel, Config, ConfigError, DivergenceError, InitConfig, Learner, RobotModelError
 from vmc.cli import main
 
 # --- URDF files ---------------------------------------------------------------------------------
@@ -62,6 +65,44 @@ def _run(argv, capsys):
     code = main(argv)
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def _doc_row(start: str) -> tuple[list[str], str]:
+    """The inputs (backticked, left cell) and the answer (right cell) of the row of
+    docs/bad-input.md that starts with `start`."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "bad-input.md").read_text()
+    row = next(line for line in doc.splitlines() if line.startswith(start))
+    left, right = row.split(" | ", 1)
+    return re.findall(r"`([^`]+)`", left), right
+
+
+def test_the_doc_s_lattice_rows_are_what_the_code_does(tmp_path, capsys):
+    """The doc once said `--lattice 1x12x4` and `shape = [7, 1, 4]` were refused (">= 2") while every
+    part of vmc takes an axis of 1 (a lattice one node thick): the rows and the code now agree."""
+    from vmc.cli import build_parser
+    from vmc.io.config_file import load_config
+
+    inputs, answer = _doc_row("| `--lattice 0x12x4`")
+    message = re.search(r"`argument --lattice: ([^`]+)`", answer).group(1)
+    for flag in inputs:
+        value = flag.split()[1]
+        code, _, err = _run(["curve", "--out", str(tmp_path / "o"), "--lattice", value], capsys)
+        assert code == 2 and message.replace("'0x12x4'", repr(value)) in err, (flag, err)
+    inputs, answer = _doc_row("| `--lattice 1x12x4`")
+    assert answer.startswith("not refused")
+    for flag in inputs:
+        shape = build_parser().parse_args(["curve", "--out", "o", *flag.split()]).lattice
+        assert Config(lattice_shape=shape).lattice_shape == shape
+    inputs, answer = _doc_row("| `shape = [7, 0, 4]`")
+    message = re.search(r"`(lattice\.shape[^`]+)`", answer).group(1)
+    for text in inputs:
+        toml = tmp_path / "l.toml"
+        toml.write_text(f"[lattice]\nshape = {text.removeprefix('shape = ')}\n")
+        with pytest.raises(ConfigError) as info:
+            load_config(toml)
+        assert message.replace("got 0", f"got {text.split(',')[1].strip()}") in str(info.value), info.value
+    toml.write_text("[lattice]\nshape = [7, 1, 4]\n")
+    assert "`[7, 1, 4]` is a lattice one node thick, accepted" in answer and load_config(toml).lattice_shape == (7, 1, 4)
 
 
 BAD_FLAGS = [
