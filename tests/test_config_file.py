@@ -135,6 +135,10 @@ BAD_FIELDS = [
     ("[learning]\nseeds = []\n", "learning.seeds must be a list of 1 to 64 whole numbers >= 0"),
     ("[learning]\nseeds = [1, -2]\n", "learning.seeds[1] must be in [0, 4294967295], got -2"),
     ("[learning]\nseeds = [true]\n", "learning.seeds[0] must be a number, got True"),
+    # A bare number: `--seeds 3` is three networks, the one seed 3 to Config; once silently the latter.
+    ("[learning]\nseeds = 3\n", "learning.seeds must be a list of seeds, got the number 3: [3] for one network of "
+                                 "seed 3, or [0, 1, 2] for 3 networks (as --seeds 3 makes)"),
+    ("[learning]\nseeds = 1\n", "[1] for one network of seed 1, or [0] for 1 network (as --seeds 1 makes)"),
     ("[learning]\nmin_delta_v = -1e-9\n", "learning.min_delta_v must be in [0, 1], got -1e-09"),
     ("[scene]\nauto = 1\n", "scene.auto must be true or false, got 1"),
     ("[scene.workspace]\nlow = [0, 0, 0]\n", "scene.workspace.high is missing (give both low and high)"),

@@ -274,8 +274,8 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
             changes[key] = f.number(f"learning.{key}", learning[key], low=0, high=1)
     if seeds is None and "seeds" in learning:
         seeds = learning["seeds"]
-        if isinstance(seeds, int) and not isinstance(seeds, bool):
-            seeds = [seeds]
+        if isinstance(seeds, int) and not isinstance(seeds, bool):  # --seeds 3 is a count, a seed to Config
+            f.fail("learning.seeds", _seeds_hint(seeds))
         if not isinstance(seeds, list) or not 1 <= len(seeds) <= MAX_SEEDS:
             f.fail("learning.seeds", f"must be a list of 1 to {MAX_SEEDS} whole numbers >= 0, got {_shown(seeds)}")
         seeds = [f.number(f"learning.seeds[{i}]", s, low=0, high=2**32 - 1, integer=True) for i, s in enumerate(seeds)]
@@ -414,6 +414,16 @@ def _load_arm(f: _Fields, arm: str, ee_link: str, field: str | None = "arm") -> 
         return ArmModel.from_urdf(arm, ee_link)
     except RobotModelError as exc:
         raise RobotModelError(f"{f.source}: {field + ': ' if field else ''}{exc}") from None
+
+
+def _seeds_hint(n: int) -> str:
+    """What a bare number for learning.seeds gets: --seeds N means N networks, Config(seeds=N) the
+    one seed N, so neither is guessed."""
+    if n < 1:
+        return f"must be a list of seeds like [0, 1, 2], got {n}"
+    count = ", ".join(map(str, range(n))) if n <= 4 else f"0, 1, ..., {n - 1}"
+    return (f"must be a list of seeds, got the number {n}: [{n}] for one network of seed {n}, or "
+            f"[{count}] for {n} network{'s' if n != 1 else ''} (as --seeds {n} makes)")
 
 
 def _lattice(f: _Fields, value) -> tuple[int, int, int]:
