@@ -22,11 +22,11 @@ LAYERS = [
     ("vmc.core", "errors and checks, limits, threads, schedules: imports nothing of vmc",
      "checks · limits · threads · schedules"),
     ("vmc.world", "ground truth: the arm, the cameras, the work space (the learner only calls look and move)",
-     "robot · meshes* · saved_arm · gallery · cameras · sensors · workspace · world · scene"),
+     "urdf · robot · meshes* · saved_arm · gallery · cameras · sensors · workspace · world · scene"),
     ("vmc.beyond", "beyond the book: parts the learner composes; none of them knows the learner",
      "relearn · rapid · self_model · neural_gas"),
     ("vmc.model", "the book's model: one Config, the lattice of local linear maps, the 8-step rule",
-     "config · lattice · learner · kernel* · redundant · evaluation · reference"),
+     "config · lattice · initial · learner · guards · kernel* · redundant · evaluation · reference"),
     ("vmc.io", "configuration files and saved maps, each refused in one line when bad",
      "config_file · maps"),
     ("vmc.experiments", "training runs with a protocol, and what they measure and draw",
@@ -36,7 +36,7 @@ LAYERS = [
 ]
 COLOURS = ["#e8e8e8", "#d9ead3", "#fce5cd", "#cfe2f3", "#ead1dc", "#fff2cc", "#d0e0e3"]
 
-BOX_W, BOX_H, GAP = 8.3, 0.82, 0.22
+BOX_W, BOX_H, GAP = 8.9, 0.82, 0.22
 X0, Y0 = 1.3, 0.9
 
 
@@ -53,8 +53,8 @@ def layer_box(ax, y, name, what, modules, colour):
 def main(out: Path | None = None) -> Path:
     out = out or Path(__file__).resolve().with_name("architecture.png")
     top = Y0 + len(LAYERS) * (BOX_H + GAP)
-    fig, ax = plt.subplots(figsize=(14.5, 8.4))
-    ax.set_xlim(0, 15.6)
+    fig, ax = plt.subplots(figsize=(15.1, 8.4))
+    ax.set_xlim(0, 16.2)
     ax.set_ylim(0, top + 0.9)
     ax.axis("off")
 
