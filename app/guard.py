@@ -270,7 +270,7 @@ class LatestWins:
     def __call__(self, event):
         if getattr(event, "client_id", None) is None:
             # Set from Python (the push loop showing a value, a test): run now, as viser does;
-            # deferring it would run it after the caller's own bookkeeping (e.g. `_syncing`).
+            # deferring it would run it after the caller's own bookkeeping (e.g. the panel's `syncing`).
             return self.callback(event)
         with self._lock:
             if self._running:

@@ -121,9 +121,9 @@ class App:
         """Draw the session's current state once (the loop calls this with force=False; tests may too)."""
         with self._push_lock:
             snap = self.session.snapshot()
-            panel = self.panel
+            panel, cameras = self.panel, self.panel.cameras
             key = (snap.t, snap.generation, snap.arm_version, snap.running, snap.message, panel.error,
-                   panel.show_crosses.value, panel.show_tripods.value, snap.schedules,
+                   cameras.show_crosses.value, cameras.show_tripods.value, snap.schedules,
                    None if snap.reach is None else tuple(snap.reach.target), snap.cameras, len(snap.marks),
                    snap.options, snap.robots, snap.robot, snap.seed, snap.speed)
             if key == self._last_key and not force:
@@ -131,7 +131,7 @@ class App:
             self._last_key = key
             if self.scene.follow(snap):  # a nudged camera, another scene: the views change with it
                 panel.frames = self.scene.views.crops
-            drawings = self.scene.views.drawings(snap, crosses=panel.show_crosses.value, tripods=panel.show_tripods.value)
+            drawings = self.scene.views.drawings(snap, crosses=cameras.show_crosses.value, tripods=cameras.show_tripods.value)
             try:
                 self.scene.update(snap, drawings)
             except Exception as exc:  # the panel (status, Run/Pause) stays live and says what happened

@@ -34,7 +34,7 @@ def app():
 @pytest.fixture(autouse=True)
 def paused(app):
     app.session.pause()
-    app.panel.reach_toggle.value = False
+    app.panel.reach.reach_toggle.value = False
     yield
     app.session.pause()
 
@@ -46,17 +46,17 @@ def test_server_listens_on_a_free_port(app):
 
 def test_step_advances_by_one(app):
     t = app.session.learner.t
-    click(app.panel.step_button)
+    click(app.panel.learn.step_button)
     assert app.session.learner.t == t + 1
     app.push()
-    assert f"step {t + 1}" in app.panel.status.content
+    assert f"step {t + 1}" in app.panel.top.status.content
 
 
 def test_run_and_pause(app):
-    click(app.panel.run_button)
+    click(app.panel.learn.run_button)
     t = app.session.learner.t
     assert wait_for(lambda: app.session.learner.t > t + 50, timeout=30)  # the learner process starts first
-    click(app.panel.pause_button)
+    click(app.panel.learn.pause_button)
     time.sleep(0.05)
     t = app.session.learner.t
     time.sleep(0.2)
@@ -64,22 +64,22 @@ def test_run_and_pause(app):
 
 
 def test_speed_limit_is_obeyed(app):
-    app.panel.speed.value = 2.0  # 100 steps/s
+    app.panel.learn.speed.value = 2.0  # 100 steps/s
     try:
-        click(app.panel.run_button)
+        click(app.panel.learn.run_button)
         time.sleep(0.1)
         t = app.session.learner.t
         time.sleep(1.0)
         done = app.session.learner.t - t
-        click(app.panel.pause_button)
+        click(app.panel.learn.pause_button)
         assert 40 <= done <= 160
     finally:
-        app.panel.speed.value = 4.0
+        app.panel.learn.speed.value = 4.0
 
 
 def test_reset_gives_a_fresh_network(app):
     app.session.step(30)
-    click(app.panel.reset_button)
+    click(app.panel.learn.reset_button)
     lrn = app.session.learner
     fresh = Learner(Config(arm="arm3", seeds=(0,)))
     assert lrn.t == 0 and not lrn.extended
@@ -89,30 +89,30 @@ def test_reset_gives_a_fresh_network(app):
 
 def test_robot_and_seed_choice(app):
     try:
-        app.panel.robot.value = "arm5"
+        app.panel.learn.robot.value = "arm5"
         assert app.session.learner.L == 5
         app.push()
         assert app.scene.urdf_model is app.session.learner.world.arm.urdf
         assert len(app.scene.urdf.get_actuated_joint_names()) == 5
-        app.panel.seed.value = 3
+        app.panel.learn.seed.value = 3
         assert app.session.seed == 3 and app.session.learner.config.seeds == (3,)
     finally:
-        app.panel.robot.value = "arm3"
-        app.panel.seed.value = 0
+        app.panel.learn.robot.value = "arm3"
+        app.panel.learn.seed.value = 0
     assert app.session.learner.L == 3
 
 
 def test_extend_and_restore_change_the_arm_and_the_urdf(app):
     base = app.session.learner.world.arm
-    click(app.panel.extend_button)
+    click(app.panel.learn.extend_button)
     arm = app.session.learner.world.arm
     assert app.session.learner.extended and arm is not base
     assert arm.last_segment_length == pytest.approx(base.last_segment_length + 0.05)
     app.push()
     assert app.scene.urdf_model is arm.urdf
-    assert "last segment extended" in app.panel.status.content
+    assert "last segment extended" in app.panel.top.status.content
     assert app.session.snapshot().marks[-1][1] == "extend"
-    click(app.panel.restore_button)
+    click(app.panel.learn.restore_button)
     assert app.session.learner.world.arm is base
     app.push()
     assert app.scene.urdf_model is base.urdf
@@ -120,42 +120,42 @@ def test_extend_and_restore_change_the_arm_and_the_urdf(app):
 
 def test_slider_changes_reach_the_learner(app):
     panel = app.panel
-    panel.schedule_inputs["eps_initial"].value = 0.5
-    panel.schedule_inputs["sigma_out_final"].value = 0.2
-    panel.t_max.value = 5000
+    panel.schedules.schedule_inputs["eps_initial"].value = 0.5
+    panel.schedules.schedule_inputs["sigma_out_final"].value = 0.2
+    panel.schedules.t_max.value = 5000
     sch = app.session.learner.config.schedules
     assert sch.eps.initial == 0.5 and sch.sigma_out.final == pytest.approx(0.2)
     assert sch.eps.t_max == 5000 and sch.sigma.t_max == 5000
     app.push()
-    assert "ε = 0.5" in panel.schedule_values.content  # at t = 0 the value is the initial one
+    assert "ε = 0.5" in panel.schedules.schedule_values.content  # at t = 0 the value is the initial one
     # An impossible combination is refused with one line and changes nothing.
-    panel.schedule_inputs["sigma_out_initial"].value = 0.0
+    panel.schedules.schedule_inputs["sigma_out_initial"].value = 0.0
     assert "sigma_out" in panel.error and app.session.learner.config.schedules.sigma_out.initial == 2.0
     app.push()
-    assert "⚠" in panel.status.content
+    assert "⚠" in panel.top.status.content
     for key, value in (("eps_initial", 1.0), ("sigma_out_final", 0.05), ("sigma_out_initial", 2.0)):
-        panel.schedule_inputs[key].value = value
-    panel.t_max.value = 10_000
+        panel.schedules.schedule_inputs[key].value = value
+    panel.schedules.t_max.value = 10_000
 
 
 def test_reaching_uses_the_map_without_learning(app):
     app.session.step(200)
     t = app.session.learner.t
     target = (0.3, 0.1, 0.1)
-    reach = app.panel.reach_to(target)
+    reach = app.panel.reach.reach_to(target)
     expected = app.session.learner.reach(target, corrections=1)
     assert app.session.learner.t == t  # dragging tests the map, it does not train it
     np.testing.assert_allclose(reach.thetas, expected["thetas"])
     assert reach.winner == expected["winner"] and reach.inside_workspace
-    assert app.panel.reach_toggle.value
+    assert app.panel.reach.reach_toggle.value
     app.push()
-    assert f"Winner node **{expected['winner']}**" in app.panel.reach_text.content
+    assert f"Winner node **{expected['winner']}**" in app.panel.reach.reach_text.content
     snap = app.session.snapshot()
     np.testing.assert_allclose(snap.pose, expected["thetas"][-1])  # the arm is drawn reaching
-    outside = app.panel.reach_to((0.3, 0.1, 0.4))
+    outside = app.panel.reach.reach_to((0.3, 0.1, 0.4))
     assert outside is not None and not outside.inside_workspace
     app.push()
-    assert "outside the work space" in app.panel.reach_text.content
+    assert "outside the work space" in app.panel.reach.reach_text.content
 
 
 def test_trace_the_diagonal_plays_the_learned_path(app):
@@ -163,7 +163,7 @@ def test_trace_the_diagonal_plays_the_learned_path(app):
 
     app.session.step(300)
     t = app.session.learner.t
-    click(app.panel.trace_button)
+    click(app.panel.reach.trace_button)
     expected = trace_diagonal(app.session.learner, n=50)
     assert app.session.learner.t == t  # tracing tests the map, it does not train it
     snap = app.session.snapshot()
@@ -179,20 +179,20 @@ def test_trace_the_diagonal_plays_the_learned_path(app):
 
 
 def test_learn_while_reaching_trains_at_the_target(app):
-    app.panel.learn_toggle.value = True
+    app.panel.reach.learn_toggle.value = True
     try:
         t = app.session.learner.t
-        app.panel.reach_to((0.25, -0.1, 0.1))
+        app.panel.reach.reach_to((0.25, -0.1, 0.1))
         assert app.session.learner.t == t + 1
         assert app.session.learner.config.workspace.low == (0.1, -0.35, 0.0)  # put back
         np.testing.assert_allclose(app.session.learner.last.target[0], (0.25, -0.1, 0.1), atol=1e-8)
     finally:
-        app.panel.learn_toggle.value = False
+        app.panel.reach.learn_toggle.value = False
 
 
 def test_views_draw_the_lattice_in_both_cameras(app):
-    app.panel.show_crosses.value = True
-    app.panel.show_tripods.value = True
+    app.panel.cameras.show_crosses.value = True
+    app.panel.cameras.show_tripods.value = True
     try:
         app.session.step(5)
         app.push()
@@ -202,24 +202,24 @@ def test_views_draw_the_lattice_in_both_cameras(app):
         for plain, rich in zip(lattice, full):
             assert len(plain.segments) > 500 and len(plain.dots) > 300
             assert len(rich.segments) > len(plain.segments)
-        for handle in app.panel.pictures:
+        for handle in app.panel.cameras.pictures:
             assert handle.image.ndim == 3 and handle.image.dtype == np.uint8
     finally:
-        app.panel.show_crosses.value = False
-        app.panel.show_tripods.value = False
+        app.panel.cameras.show_crosses.value = False
+        app.panel.cameras.show_tripods.value = False
 
 
 def test_shadows_checkbox_switches_the_scene_lights(app, monkeypatch):
     sent = []
     monkeypatch.setattr(app.server.scene, "configure_default_lights",
                         lambda enabled=True, cast_shadow=True: sent.append((enabled, cast_shadow)))
-    assert app.panel.shadows.value is True  # App's default: shadows on
+    assert app.panel.cameras.shadows.value is True  # App's default: shadows on
     try:
-        app.panel.shadows.value = False
-        app.panel.shadows.value = True
+        app.panel.cameras.shadows.value = False
+        app.panel.cameras.shadows.value = True
         assert sent == [(True, False), (True, True)]  # the lights stay on; only their shadows go
     finally:
-        app.panel.shadows.value = True
+        app.panel.cameras.shadows.value = True
 
 
 def test_workspace_wireframe_has_twelve_edges():
@@ -230,7 +230,7 @@ def test_workspace_wireframe_has_twelve_edges():
 
 
 def test_reproduce_the_book_extends_at_7000_and_stops_at_10000(app):
-    click(app.panel.book_button)
+    click(app.panel.learn.book_button)
     assert wait_for(lambda: not app.session.running, timeout=120)  # 10 000 steps: slow on a loaded machine
     snap = app.session.snapshot()
     assert snap.t == 10_000 and snap.extended
@@ -238,12 +238,12 @@ def test_reproduce_the_book_extends_at_7000_and_stops_at_10000(app):
     assert "book run done" in snap.message
     steps = snap.history[0]
     assert steps[0] == 0 and steps[-1] == 10_000 and len(steps) >= 100
-    click(app.panel.reset_button)
+    click(app.panel.learn.reset_button)
 
 
 def test_many_tabs_pressing_buttons_at_once(app):
     panel = app.panel
-    buttons = [panel.step_button, panel.run_button, panel.pause_button, panel.extend_button, panel.restore_button]
+    buttons = [panel.learn.step_button, panel.learn.run_button, panel.learn.pause_button, panel.learn.extend_button, panel.learn.restore_button]
     errors = []
 
     def press(seed):
@@ -266,7 +266,7 @@ def test_many_tabs_pressing_buttons_at_once(app):
     lrn = app.session.learner
     assert lrn.w.shape == (1, 336, 4) and np.all(np.isfinite(lrn.w))
     assert app.session.snapshot().t == lrn.t
-    click(panel.restore_button)
+    click(panel.learn.restore_button)
 
 
 def test_command_line():

@@ -30,8 +30,8 @@ def load_through_the_panel(panel, sandbox: Path, learner, file: str) -> None:
     """Save `learner` as `file` in the app's maps folder and load it with the panel's Load button."""
     (sandbox / "maps").mkdir(exist_ok=True)
     save_learner(learner, sandbox / "maps" / file)
-    panel.map_name.value = file
-    click(panel.load_button)
+    panel.maps.map_name.value = file
+    click(panel.maps.load_button)
     assert panel.error == ""
 
 
@@ -64,7 +64,7 @@ def fresh(request):
     if "app" in request.fixturenames:
         app = request.getfixturevalue("app")
         app.session.pause()
-        app.panel.reach_toggle.value = False
+        app.panel.reach.reach_toggle.value = False
         app.panel.error = ""
     yield
 
@@ -76,18 +76,18 @@ def test_save_then_load_reaches_identically(app, sandbox):
     panel, session = app.panel, app.session
     maps = sandbox / "maps"
     assert not maps.exists()  # created when first needed
-    click(panel.reset_button)
+    click(panel.learn.reset_button)
     session.step(300)
     before = [session.learner.reach(x, corrections=1) for x in TARGETS]
-    panel.map_name.value = "trained"
-    click(panel.save_button)
+    panel.maps.map_name.value = "trained"
+    click(panel.maps.save_button)
     assert panel.error == "" and (maps / "trained.npz").is_file()
-    assert "trained.npz" in panel.map_list.options
+    assert "trained.npz" in panel.maps.map_list.options
     session.step(50)  # the saved network would have gone on like this
     w_next, A_next = session.learner.w.copy(), session.learner.A.copy()
     session.step(150)
-    click(panel.extend_button)  # a different state entirely, and an extended arm
-    click(panel.load_button)
+    click(panel.learn.extend_button)  # a different state entirely, and an extended arm
+    click(panel.maps.load_button)
     lrn = session.learner
     assert panel.error == "" and lrn.t == 300 and not lrn.extended
     for x, expected in zip(TARGETS, before):
@@ -98,7 +98,7 @@ def test_save_then_load_reaches_identically(app, sandbox):
     np.testing.assert_array_equal(session.learner.w, w_next)
     np.testing.assert_array_equal(session.learner.A, A_next)
     app.push()
-    assert "loaded map trained.npz" in panel.status.content and "step 350" in panel.status.content
+    assert "loaded map trained.npz" in panel.top.status.content and "step 350" in panel.top.status.content
 
 
 @pytest.mark.parametrize("name", ["../x", "../../x", "/tmp/x", "a/b", "..", ".hidden", "", "x\\y", "x\0y", " x"])
@@ -107,15 +107,15 @@ def test_bad_map_names_are_refused_and_write_nothing(app, sandbox, name):
     (sandbox / "maps").mkdir(exist_ok=True)
     everything = files_under(sandbox)
     t, w = session.learner.t, session.learner.w.copy()
-    panel.map_name.value = name
-    click(panel.save_button)
+    panel.maps.map_name.value = name
+    click(panel.maps.save_button)
     assert "map name" in panel.error and "\n" not in panel.error
-    click(panel.load_button)
+    click(panel.maps.load_button)
     assert "map name" in panel.error
     assert files_under(sandbox) == everything and not Path("/tmp/x.npz").exists()
     assert session.learner.t == t and np.array_equal(session.learner.w, w)
     app.push()
-    assert "⚠ map name" in panel.status.content
+    assert "⚠ map name" in panel.top.status.content
 
 
 def test_a_link_out_of_the_maps_folder_is_refused(app, sandbox):
@@ -125,8 +125,8 @@ def test_a_link_out_of_the_maps_folder_is_refused(app, sandbox):
     link = maps / "link.npz"
     if not link.exists():
         link.symlink_to(outside)
-    app.panel.map_name.value = "link"
-    click(app.panel.save_button)
+    app.panel.maps.map_name.value = "link"
+    click(app.panel.maps.save_button)
     assert "outside the maps folder" in app.panel.error
     assert not outside.exists()
 
@@ -139,8 +139,8 @@ def test_missing_and_broken_maps_change_nothing(app, sandbox):
     (maps / "empty.npz").write_bytes(b"")
     learner = session.learner
     for name, problem in (("nothing-here", "not found"), ("broken", "corrupted"), ("empty", "empty")):
-        panel.map_name.value = name
-        click(panel.load_button)
+        panel.maps.map_name.value = name
+        click(panel.maps.load_button)
         assert problem in panel.error, panel.error
         assert str(maps.resolve()) not in panel.error  # the server's own paths stay on the server
         assert session.learner is learner
@@ -152,7 +152,7 @@ def test_a_map_of_another_scene_rebuilds_the_scene(app, sandbox):
     from vmc import Learner
 
     panel, session = app.panel, app.session
-    panel.robot.value = "arm3"
+    panel.learn.robot.value = "arm3"
     app.push()
     name, config = slider_robot()
     other = Learner(config.replace(lattice_shape=(5, 6, 3), seeds=(4,)))
@@ -166,9 +166,9 @@ def test_a_map_of_another_scene_rebuilds_the_scene(app, sandbox):
     T = other.world.cameras.cameras[0].T_world_camera_opencv
     np.testing.assert_allclose(app.scene.frustums[0].position, T[:3, 3], atol=1e-6)
     assert app.scene.urdf_model is session.learner.world.arm.urdf
-    assert panel.robot.value == name and panel.seed.value == 4
+    assert panel.learn.robot.value == name and panel.learn.seed.value == 4
     assert len(app.session.snapshot().w) == 90
-    panel.robot.value = "arm3"  # back to the book's scene
+    panel.learn.robot.value = "arm3"  # back to the book's scene
     app.push()
     assert app.scene.world_key[2] == (7, 12, 4) and session.seed == 4
 
@@ -179,7 +179,7 @@ def test_a_map_of_several_networks_loads_its_first_alone(app, sandbox):
     from vmc import Config, Learner
 
     panel, session = app.panel, app.session
-    panel.robot.value = "arm3"
+    panel.learn.robot.value = "arm3"
     whole = Learner(Config(arm=session.learner.config.arm, seeds=(7, 8, 9)))
     whole.step(150)
     load_through_the_panel(panel, sandbox, whole, "three.npz")
@@ -195,14 +195,14 @@ def test_a_map_of_several_networks_loads_its_first_alone(app, sandbox):
 
 def test_nudge_moves_camera_2_in_the_world_and_the_scene(app):
     panel, session = app.panel, app.session
-    panel.robot.value = "arm3"
-    click(panel.reset_button)
+    panel.learn.robot.value = "arm3"
+    click(panel.learn.reset_button)
     session.step(100)
     world = session.learner.world
     base = world.cameras
-    panel.nudge_shift.value = (0.03, -0.01, 0.0)
-    panel.nudge_turn.value = (3.0, -1.0)
-    click(panel.nudge_button)
+    panel.cameras.nudge_shift.value = (0.03, -0.01, 0.0)
+    panel.cameras.nudge_turn.value = (3.0, -1.0)
+    click(panel.cameras.nudge_button)
     moved = base.cameras[1].moved(0.03, -0.01, 0.0, 3.0, -1.0)
     assert panel.error == "" and world.cameras.cameras[1] == moved and world.cameras.cameras[0] == base.cameras[0]
     x = np.array([[0.3, 0.1, 0.1]])
@@ -216,10 +216,10 @@ def test_nudge_moves_camera_2_in_the_world_and_the_scene(app):
     np.testing.assert_allclose(vtf.SO3(R).as_matrix(), T[:3, :3], atol=1e-6)
     assert app.scene.views.cameras[1] == moved  # the views are drawn through the moved camera
     assert session.snapshot().marks[-1] == (100, "camera")
-    assert "camera 2 moved" in panel.status.content
-    click(panel.nudge_button)  # nudges add up
+    assert "camera 2 moved" in panel.top.status.content
+    click(panel.cameras.nudge_button)  # nudges add up
     assert world.cameras.cameras[1] == moved.moved(0.03, -0.01, 0.0, 3.0, -1.0)
-    click(panel.restore_cameras_button)
+    click(panel.cameras.restore_cameras_button)
     assert world.cameras == base and not world.cameras_moved
     app.push()
     T = base.cameras[1].T_world_camera_opencv
@@ -235,11 +235,11 @@ def test_nudge_moves_camera_2_in_the_world_and_the_scene(app):
 def test_impossible_nudges_are_refused(app, shift, turn, problem):
     panel, world = app.panel, app.session.learner.world
     cameras = world.cameras
-    panel.nudge_shift.value = shift
-    panel.nudge_turn.value = turn
-    click(panel.nudge_button)
+    panel.cameras.nudge_shift.value = shift
+    panel.cameras.nudge_turn.value = turn
+    click(panel.cameras.nudge_button)
     assert problem in panel.error and world.cameras == cameras
-    panel.nudge_shift.value, panel.nudge_turn.value = (0.02, 0.0, 0.0), (2.0, 0.0)
+    panel.cameras.nudge_shift.value, panel.cameras.nudge_turn.value = (0.02, 0.0, 0.0), (2.0, 0.0)
 
 
 # --- the next network's options ------------------------------------------------------------------
@@ -247,16 +247,16 @@ def test_impossible_nudges_are_refused(app, shift, turn, problem):
 
 def test_options_shape_the_next_network(app):
     panel, session = app.panel, app.session
-    panel.robot.value = "arm3"
+    panel.learn.robot.value = "arm3"
     try:
-        panel.sensor.value = "pixel centres"
-        panel.pixels.value = 256
-        panel.noise.value = 0.5
-        panel.relearn.value = True
-        panel.rapid.value = True
-        panel.input_map.value = "neural gas"
+        panel.beyond.sensor.value = "pixel centres"
+        panel.beyond.pixels.value = 256
+        panel.beyond.noise.value = 0.5
+        panel.beyond.relearn.value = True
+        panel.beyond.rapid.value = True
+        panel.beyond.input_map.value = "neural gas"
         assert panel.error == "" and session.learner.config.input_map == "lattice"  # at Reset only
-        click(panel.reset_button)
+        click(panel.learn.reset_button)
         config = session.learner.config
         assert config.input_map == "gas" and config.relearn is not None and config.rapid is not None
         assert session.learner.rapid is not None
@@ -265,19 +265,19 @@ def test_options_shape_the_next_network(app):
         session.step(20)
         app.push()
         assert len(app.scene.views.edges) == 0  # a neural gas has no lattice edges to draw
-        assert "neural gas" in panel.options_text.content and "rapid learning" in panel.options_text.content
-        for handle, value in ((panel.pixels, -5), (panel.pixels, 1), (panel.noise, -1.0), (panel.noise, math.nan)):
+        assert "neural gas" in panel.beyond.options_text.content and "rapid learning" in panel.beyond.options_text.content
+        for handle, value in ((panel.beyond.pixels, -5), (panel.beyond.pixels, 1), (panel.beyond.noise, -1.0), (panel.beyond.noise, math.nan)):
             options = session.snapshot().options
             handle.value = value
             assert panel.error and session.snapshot().options == options
             app.push()
-            assert handle.value == getattr(options, "pixels" if handle is panel.pixels else "noise_px")
+            assert handle.value == getattr(options, "pixels" if handle is panel.beyond.pixels else "noise_px")
     finally:
-        panel.sensor.value = "ideal (no pixels)"
-        panel.relearn.value = False
-        panel.rapid.value = False
-        panel.input_map.value = "Kohonen lattice (book)"
-        click(panel.reset_button)
+        panel.beyond.sensor.value = "ideal (no pixels)"
+        panel.beyond.relearn.value = False
+        panel.beyond.rapid.value = False
+        panel.beyond.input_map.value = "Kohonen lattice (book)"
+        click(panel.learn.reset_button)
     assert session.learner.config.sensors is None and session.learner.config.input_map == "lattice"
 
 
@@ -301,12 +301,12 @@ def test_the_options_of_a_configuration_are_the_ones_it_was_built_with(kind):
 def test_impossible_gui_values_are_one_line_and_change_nothing(app):
     panel, session = app.panel, app.session
     cases = [
-        (panel.seed, -1, "seed"), (panel.seed, 2**33, "seed"),
-        (panel.t_max, 0.0, "t_max"), (panel.t_max, -100.0, "t_max"), (panel.t_max, math.nan, "t_max"),
-        (panel.t_max, math.inf, "t_max"),
-        (panel.schedule_inputs["eps_initial"], -0.5, "eps"), (panel.schedule_inputs["eps_final"], math.nan, "eps"),
-        (panel.schedule_inputs["sigma_final"], 0.0, "sigma"), (panel.schedule_inputs["eps_out_initial"], 3.0, "eps_out"),
-        (panel.speed, math.nan, "speed"), (panel.speed, -2.0, "speed"), (panel.speed, 9.0, "speed"),
+        (panel.learn.seed, -1, "seed"), (panel.learn.seed, 2**33, "seed"),
+        (panel.schedules.t_max, 0.0, "t_max"), (panel.schedules.t_max, -100.0, "t_max"), (panel.schedules.t_max, math.nan, "t_max"),
+        (panel.schedules.t_max, math.inf, "t_max"),
+        (panel.schedules.schedule_inputs["eps_initial"], -0.5, "eps"), (panel.schedules.schedule_inputs["eps_final"], math.nan, "eps"),
+        (panel.schedules.schedule_inputs["sigma_final"], 0.0, "sigma"), (panel.schedules.schedule_inputs["eps_out_initial"], 3.0, "eps_out"),
+        (panel.learn.speed, math.nan, "speed"), (panel.learn.speed, -2.0, "speed"), (panel.learn.speed, 9.0, "speed"),
     ]
     for handle, value, word in cases:
         learner, schedules, seed = session.learner, session.snapshot().schedules, session.seed
@@ -317,7 +317,7 @@ def test_impossible_gui_values_are_one_line_and_change_nothing(app):
         assert session.learner is learner and snap.schedules == schedules and snap.seed == seed
         assert snap.speed == speed
         app.push()
-        assert "⚠" in panel.status.content
+        assert "⚠" in panel.top.status.content
         assert handle.value == before  # the input shows the session's value again
 
 
@@ -335,7 +335,7 @@ def test_view_only_disables_and_refuses_every_control(sandbox):
         snap = session.snapshot()
         assert len(panel.controls) >= 30
         assert all(h.disabled for h in panel.controls)
-        assert not panel.drag.visible
+        assert not panel.reach.drag.visible
         initial = {id(h): h.value for h in panel.controls}
         fired = 0
         for handle in panel.controls:  # every control: inputs get a new value, buttons a click
@@ -355,7 +355,7 @@ def test_view_only_disables_and_refuses_every_control(sandbox):
             else:  # sliders and numbers
                 handle.value = handle.value / 2 if handle.value > 1 else handle.value + 1
             fired += 1
-        assert panel.reach_to((0.3, 0.1, 0.1)) is None
+        assert panel.reach.reach_to((0.3, 0.1, 0.1)) is None
         after = session.snapshot()
         assert session.learner is learner and learner.t == t and np.array_equal(learner.w, w)
         assert not after.running and not after.extended and not after.cameras_moved
@@ -370,7 +370,7 @@ def test_view_only_disables_and_refuses_every_control(sandbox):
                    if h.value != initial[id(h)] and type(h).__name__ != "GuiButtonHandle"]
         assert not changed  # even display toggles are put back
         app.push()
-        assert panel.run_button.disabled and panel.pause_button.disabled
+        assert panel.learn.run_button.disabled and panel.learn.pause_button.disabled
     finally:
         app.close()
 
@@ -463,7 +463,7 @@ def test_browser_view_only_page_and_maps_folder(tmp_path):
                 field = row.locator("input").first
                 field.fill("from-the-page")
                 field.press("Enter")
-                assert wait_until(lambda: app.panel.map_name.value == "from-the-page")
+                assert wait_until(lambda: app.panel.maps.map_name.value == "from-the-page")
                 page.get_by_role("button", name="Save map").click()
                 assert wait_until(lambda: (tmp_path / "maps" / "from-the-page.npz").is_file())
                 page.close()

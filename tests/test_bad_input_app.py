@@ -21,8 +21,9 @@ from vmc import Config, Learner, Schedules
 from vmc.io.maps import save_learner
 
 from app.guard import bind_problem, bounded, value_problem
-from app.panel import Panel, slider_top
+from app.panel import Panel
 from app.server import App
+from app.tabs.schedules import slider_top
 from helpers import wait_until
 
 
@@ -41,8 +42,8 @@ def app(tmp_path_factory):
 
 
 def test_a_configuration_beyond_the_sliders_starts(app):
-    sigma = app.panel.schedule_inputs["sigma_initial"]
-    assert sigma.value == 8.0 and sigma.max == 20.0 and app.panel.t_max.value == 0.5
+    sigma = app.panel.schedules.schedule_inputs["sigma_initial"]
+    assert sigma.value == 8.0 and sigma.max == 20.0 and app.panel.schedules.t_max.value == 0.5
     assert slider_top(6.0, 3.0) == 6.0 and slider_top(6.0, 1000.0) == 2000.0
 
 
@@ -54,19 +55,19 @@ def test_a_map_names_only_robots_of_the_app(app, tmp_path):
     header["config"]["fields"]["arm"] = "/etc/passwd"
     members = _members(good)
     members["header.npy"] = _npy(np.array(json.dumps(header)))
-    _write(app.panel.maps_dir / "evil.npz", members)
+    _write(app.panel.maps.maps_dir / "evil.npz", members)
     robots = app.session.snapshot().robots
-    assert app.panel.load_map("evil") is None
+    assert app.panel.maps.load_map("evil") is None
     assert "learned with arm '/etc/passwd', which is not one of this app's robots" in app.panel.error
     assert app.session.snapshot().robots == robots and app.session.robot == WIDE
 
 
 def test_map_names_are_saved_as_they_are_listed_and_loaded(app):
     panel = app.panel
-    assert panel.save_map("x.") is None and "no leading or trailing dot" in panel.error
-    written = panel.save_map("UPPER.NPZ")
-    assert written.name == "UPPER.npz" and "UPPER.npz" in panel._list_maps()
-    assert panel.load_map("UPPER.NPZ") is not None and panel.error == ""
+    assert panel.maps.save_map("x.") is None and "no leading or trailing dot" in panel.error
+    written = panel.maps.save_map("UPPER.NPZ")
+    assert written.name == "UPPER.npz" and "UPPER.npz" in panel.maps._list_maps()
+    assert panel.maps.load_map("UPPER.NPZ") is not None and panel.error == ""
 
 
 CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.8, 0.6], "fov": 0.9,
@@ -109,7 +110,7 @@ def _settle(app, count: int):
 
 def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
     panel = app.panel
-    move, turn, sigma = panel.nudge_shift, panel.nudge_turn, panel.schedule_inputs["sigma_initial"]
+    move, turn, sigma = panel.cameras.nudge_shift, panel.cameras.nudge_turn, panel.schedules.schedule_inputs["sigma_initial"]
     cases = [  # (handle, value sent, applied?)
         (move, [0.01, 0.0, 0.0, 5.0], False),  # 4 elements: once a TypeError in shift_camera
         (move, [0.01, 0.0], False),  # 2: once shifted the yaw into dz
@@ -119,12 +120,12 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         (turn, [1, 2, 3], False), (turn, [float("inf"), 0], False), (turn, [1.5, 0.5], True),
         (sigma, "3", False), (sigma, [3.0], False), (sigma, float("nan"), False), (sigma, 1e308, False),
         (sigma, -1.0, False), (sigma, True, False), (sigma, 2.5, True),
-        (panel.show_crosses, 1, False), (panel.show_crosses, "yes", False), (panel.show_crosses, [], False),
-        (panel.show_crosses, True, True),
-        (panel.robot, "/etc/passwd", False), (panel.robot, 3, False), (panel.robot, ["arm3"], False),
-        (panel.map_name, 5, False), (panel.map_name, "x" * 10_000, False), (panel.map_name, "fine-name", True),
-        (panel.seed, "1", False), (panel.seed, -1, False), (panel.seed, float("inf"), False), (panel.seed, 2.0, True),
-        (panel.speed, 99.0, False), (panel.speed, 3.0, True),
+        (panel.cameras.show_crosses, 1, False), (panel.cameras.show_crosses, "yes", False), (panel.cameras.show_crosses, [], False),
+        (panel.cameras.show_crosses, True, True),
+        (panel.learn.robot, "/etc/passwd", False), (panel.learn.robot, 3, False), (panel.learn.robot, ["arm3"], False),
+        (panel.maps.map_name, 5, False), (panel.maps.map_name, "x" * 10_000, False), (panel.maps.map_name, "fine-name", True),
+        (panel.learn.seed, "1", False), (panel.learn.seed, -1, False), (panel.learn.seed, float("inf"), False), (panel.learn.seed, 2.0, True),
+        (panel.learn.speed, 99.0, False), (panel.learn.speed, 3.0, True),
     ]
     client = Client(app.port)
     # Refusals are read as the guard tells them: an accepted value's callback runs later on viser's
@@ -187,7 +188,7 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
         assert counted == sent
         # and the page keeps working: a valid nudge moves camera 2 by what was accepted
-        panel.nudge()
+        panel.cameras.nudge()
         assert app.session.snapshot().cameras_moved
     finally:
         app.guard.on_refused = told
@@ -258,15 +259,15 @@ def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
     client has just sent, whose callback has not run yet, is not overwritten meanwhile (a refused
     σ in the same moment, or a new seed from another tab, once put the speed slider back)."""
     panel = app.panel
-    sigma, speed = panel.schedule_inputs["sigma_initial"], panel.speed
+    sigma, speed = panel.schedules.schedule_inputs["sigma_initial"], panel.learn.speed
     with app._push_lock:  # the app's loop waits; this test does what its next push would
         panel._sync_inputs(app.session.snapshot())
         shown_sigma, shown_speed = sigma.value, speed.value
-        panel._syncing = True  # the value arrives; its callback is still to run
+        panel.syncing = True  # the value arrives; its callback is still to run
         speed.value = shown_speed - 1.0
         sigma.value = 0.5  # and the page shows the refused σ until the next push
-        panel._syncing = False
-        panel._set_schedule("sigma_initial", -1.0)  # refused
+        panel.syncing = False
+        panel.schedules._set_schedule("sigma_initial", -1.0)  # refused
         assert "σ" in panel.error or "sigma" in panel.error
         panel._sync_inputs(app.session.snapshot())
         assert sigma.value == shown_sigma  # the refused group shows the session's value again
@@ -274,8 +275,8 @@ def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
         robots, robot, seed, options, last_speed = panel._synced
         panel._synced = (robots, robot, seed + 1, options, last_speed)  # the seed changed elsewhere
         panel._sync_inputs(app.session.snapshot())
-        assert panel.seed.value == seed and speed.value == shown_speed - 1.0
-        panel._refused()  # a refusal of no particular group: every input shows the session again
+        assert panel.learn.seed.value == seed and speed.value == shown_speed - 1.0
+        panel.show_again()  # a refusal of no particular group: every input shows the session again
         panel._sync_inputs(app.session.snapshot())
         assert speed.value == shown_speed and sigma.value == shown_sigma
     panel.error = ""

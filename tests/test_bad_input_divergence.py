@@ -55,7 +55,7 @@ def test_vmc_compare_and_curve_with_a_change_say_it_too(non_finite_errors, tmp_p
 
 
 def test_the_app_stops_on_an_error_that_is_not_finite():
-    from app.panel import progress_line
+    from app.tabs.top import progress_line
     from app.session import Session
 
     session = Session("arm3", 0, eval_targets=20, process=False)

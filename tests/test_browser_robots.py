@@ -117,7 +117,7 @@ def test_a_gallery_robot_is_drawn_posed_learns_and_extends(browser, name, finger
 
         # reach for the middle of the work space; the drawn end effector is where the model says
         ws = app.session.learner.config.workspace
-        app.panel.reach_to(tuple((np.asarray(ws.low) + ws.high) / 2))
+        app.panel.reach.reach_to(tuple((np.asarray(ws.low) + ws.high) / 2))
         app.push()
         reach = app.session.snapshot().reach
         assert reach is not None

@@ -55,10 +55,10 @@ def page(app):
 def fresh(app):
     yield
     app.session.pause()
-    app.panel.stop_reaching()
+    app.panel.reach.stop_reaching()
     app.panel.error = ""
     app.session.reset()
-    app.panel.t_max.value = 10_000
+    app.panel.schedules.t_max.value = 10_000
     app.push()
 
 
@@ -85,14 +85,14 @@ def test_learn_tab_holds_run_and_the_whole_plot_at_1400x850(app, page):
     assert run and plot and run["y"] + run["height"] <= height
     assert plot["y"] >= 0 and plot["y"] + plot["height"] <= height, plot
     # uPlot draws the axis titles on its canvas: check what it is given.
-    assert [a["label"] for a in app.panel.plot.axes] == ["learning step t", "mean error (length units)"]
+    assert [a["label"] for a in app.panel.learn.plot.axes] == ["learning step t", "mean error (length units)"]
     # Schedules is a tab of its own, not open: its sliders are not on the first screen.
     assert not page.get_by_text("Input step size ε initial").is_visible()
 
 
 def test_every_control_has_a_hint(app):
     handles = [h for h in app.server.gui._gui_input_handle_from_uuid.values()
-               if h is not app.panel.progress_bar]  # a display, not a control
+               if h is not app.panel.top.progress_bar]  # a display, not a control
     assert len(handles) >= 35 and set(map(id, app.panel.controls)) <= set(map(id, handles))
     missing = [h.label for h in handles if not (getattr(h, "hint", None) or "").strip()]
     assert not missing, missing
@@ -102,7 +102,7 @@ def test_every_control_has_a_hint(app):
 
 
 def test_run_pauses_at_t_max_and_keeps_going_on_request(app, page):
-    app.panel.t_max.value = 400
+    app.panel.schedules.t_max.value = 400
     page.get_by_role("button", name="Run").click()
     assert wait_until(lambda: not app.session.running and app.session.learner.t == 400, 60)
     assert shown(page, "step 400 of 400")
@@ -120,7 +120,7 @@ def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, pag
     # Measured past t_max, where the schedules hold their final values: the compiled rule reaches
     # t_max = 10 000 within a second, and a t_max far off would keep ε and σ at their initial
     # values for thousands of steps (where A_r grows without bound, in the NumPy rule as well).
-    app.panel.run()  # start the learner process once and train to t_max, then measure a fresh start
+    app.panel.learn.run()  # start the learner process once and train to t_max, then measure a fresh start
     assert wait_until(lambda: app.session.learner.t >= 10_000 and not app.session.running, 60)
     try:
         page.get_by_role("button", name="Run").click()
@@ -132,7 +132,7 @@ def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, pag
             time.sleep(0.05)
         # The readout as the panel sends it (the page shows it within a push or two).
         app.push()
-        line = app.panel.progress.content
+        line = app.panel.top.progress.content
         assert shown(page, "steps/s")
     finally:
         app.session.pause()
@@ -188,33 +188,33 @@ def test_typed_target_shows_reach_feedback_beside_it_and_in_the_message_line(app
     reach = app.session.snapshot().reach
     assert wait_until(lambda: app.scene.reach_label.visible and f"winner {reach.winner}" in app.scene.reach_label.text)
     assert shown(page, f"Reaching: Winner node {reach.winner}")
-    np.testing.assert_allclose(app.panel.drag.position, (0.35, 0.1, 0.1))  # the gizmo follows
+    np.testing.assert_allclose(app.panel.reach.drag.position, (0.35, 0.1, 0.1))  # the gizmo follows
     # The mode is cleared by Run (the arm shows its learning moves again).
     tab(page, "Learn")
     page.get_by_role("button", name="Run").click()
-    assert wait_until(lambda: app.session.snapshot().reach is None and not app.panel.reach_toggle.value)
+    assert wait_until(lambda: app.session.snapshot().reach is None and not app.panel.reach.reach_toggle.value)
     app.push()
     assert not app.scene.reach_label.visible
 
 
 def test_reach_mode_is_cleared_by_a_new_robot_and_a_reload(app, page):
-    app.panel.reach_to((0.3, 0.0, 0.1))
-    app.panel.robot.value = "arm5"
-    assert not app.panel.reach_toggle.value and app.session.snapshot().reach is None
-    app.panel.robot.value = "arm3"
-    app.panel.reach_to((0.3, 0.0, 0.1))
+    app.panel.reach.reach_to((0.3, 0.0, 0.1))
+    app.panel.learn.robot.value = "arm5"
+    assert not app.panel.reach.reach_toggle.value and app.session.snapshot().reach is None
+    app.panel.learn.robot.value = "arm3"
+    app.panel.reach.reach_to((0.3, 0.0, 0.1))
     page.reload()
     page.get_by_role("button", name="Step").wait_for(timeout=60_000)
-    assert wait_until(lambda: not app.panel.reach_toggle.value, 30)
+    assert wait_until(lambda: not app.panel.reach.reach_toggle.value, 30)
 
 
 def test_image_planes_do_not_hide_the_work_space_nor_the_gizmo(app):
     for frustum, backdrop in zip(app.scene.frustums, app.scene.backdrops):
         assert frustum.image is None  # no opaque picture in the frustum
         assert backdrop.opacity is not None and backdrop.opacity < 0.5
-    assert app.panel.drag.depth_test is False
+    assert app.panel.reach.drag.depth_test is False
     ws = app.session.learner.config.workspace
-    limits = np.array(app.panel.drag.translation_limits)
+    limits = np.array(app.panel.reach.drag.translation_limits)
     assert np.all(limits[:, 0] < ws.low) and np.all(limits[:, 1] > ws.high)
     assert np.all(limits[:, 1] - ws.high <= 0.1 * ws.length + 1e-9)
 
@@ -272,7 +272,7 @@ def test_screenshots(app, page, tmp_path):
     """docs/dashboard-1400x850.png and docs/dashboard-1920x1080.png (VMC_DASHBOARD_SHOTS sets the folder)."""
     folder = Path(os.environ.get("VMC_DASHBOARD_SHOTS", "")) if os.environ.get("VMC_DASHBOARD_SHOTS") else None
     app.session.step(3000)
-    app.panel.reach_to((0.38, -0.12, 0.1))
+    app.panel.reach.reach_to((0.38, -0.12, 0.1))
     app.push()
     page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
     for width, height in ((1400, 850), (1920, 1080)):
