@@ -20,7 +20,8 @@ from vmc.core.checks import first_line
 from vmc.world.gallery import NAMES as GALLERY_NAMES
 from vmc.world.meshes import PACKAGE_PATH_ENV
 
-from .session import ROBOTS, SEED_MAX
+from .commands.network import SEED_MAX
+from .state import ROBOTS
 
 PROG = "python -m app"
 

@@ -84,7 +84,7 @@ def converged_error(session, targets) -> float:
 
 def test_soak_app_at_full_speed_with_a_client(tmp_path):
     from app import App
-    from app.session import SCHEDULE_FIELDS
+    from app.commands.schedules import SCHEDULE_FIELDS
     from vmc import Schedules
 
     if not hasattr(os, "sysconf") or not os.path.exists("/proc/self/statm"):
