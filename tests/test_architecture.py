@@ -7,10 +7,15 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "vmc"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "vmc"
+APP = ROOT / "app"
 # Bottom to top: a module may import its own layer and those below it, never one above.
 LAYERS = ("core", "world", "beyond", "model", "io", "experiments")
 TOP = ("__init__.py", "cli.py")
+CLASS_LINES_MAX = 300  # a class a reader can hold in mind: past this, split it by what it does
+# Being split on another branch (the lead's); the skip goes when that branch is merged.
+BEING_SPLIT = {"Learner", "ArmModel"}
 
 
 def _modules() -> list[Path]:
@@ -102,3 +107,16 @@ def test_the_library_never_imports_the_app_or_viser():
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
                 for name in names:
                     assert not name.split(".")[0] in ("viser", "app"), f"{path.name} imports {name}"
+
+
+def test_no_class_is_over_300_lines():
+    """Rooms of a livable size, in the library and the app: a class that grows past the limit is
+    split by responsibility (the panel's tabs, the session's commands), not left to grow."""
+    too_long = []
+    for path in sorted(SRC.rglob("*.py")) + sorted(APP.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ClassDef) and node.name not in BEING_SPLIT:
+                lines = node.end_lineno - node.lineno + 1
+                if lines > CLASS_LINES_MAX:
+                    too_long.append(f"{path.relative_to(ROOT)}: {node.name} is {lines} lines")
+    assert not too_long, f"classes over {CLASS_LINES_MAX} lines: " + "; ".join(too_long)
