@@ -1,10 +1,14 @@
 """The live web visualiser of vmc: watch the arm learn, drag targets, extend the last segment.
 
 `python -m app` starts a viser server on http://127.0.0.1:8080. Modules: `session` (the learner,
-its lock and commands), `learner_link` (the session's line to the learner process), `trainer`
-(the learner process that trains while running), `views` (what each camera sees, as 2-D
-drawings), `scene` (the 3-D scene), `picture` (2-D pictures for the panel), `panel` (the GUI),
-`server` (wiring and the push loop), `__main__` (the command line).
+its lock and snapshot), `commands/` (the session's commands, a file per family: run, network,
+schedules, arm, cameras, maps, reach), `learning` (the session's thread and the hooks of its
+training), `learner_link` (the session's line to the learner process), `trainer` (the learner
+process that trains while running), `state` (what the session shows), `views` (what each camera
+sees, as 2-D drawings), `scene` (the 3-D scene), `picture` (2-D pictures for the panel), `panel`
+(the GUI: the fixed top and the tabs of `tabs/`, a file each), `guard` (every client message
+checked), `outgoing` (every number sent finite), `server` (wiring and the push loop), `__main__`
+(the command line).
 """
 
 __all__ = ["App", "Session", "Snapshot", "main", "serve"]
