@@ -118,3 +118,14 @@ def test_no_class_is_over_300_lines():
                 if lines > CLASS_LINES_MAX:
                     too_long.append(f"{path.relative_to(ROOT)}: {node.name} is {lines} lines")
     assert not too_long, f"classes over {CLASS_LINES_MAX} lines: " + "; ".join(too_long)
+
+
+def test_every_package_folder_is_installed():
+    """pyproject finds the packages: every folder of src/vmc and app/ with an __init__ is one."""
+    import tomllib
+
+    find = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]
+    assert set(find["include"]) >= {"vmc", "vmc.*", "app", "app.*"} and set(find["where"]) == {"src", "."}
+    for folder in (SRC, APP):
+        for init in folder.rglob("__init__.py"):
+            assert init.parent == folder or (init.parent.parent / "__init__.py").is_file(), init
