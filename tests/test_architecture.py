@@ -7,10 +7,13 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "vmc"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "vmc"
+APP = ROOT / "app"
 # Bottom to top: a module may import its own layer and those below it, never one above.
 LAYERS = ("core", "world", "beyond", "model", "io", "experiments")
 TOP = ("__init__.py", "cli.py")
+CLASS_LINES_MAX = 300  # a class a reader can hold in mind: past this, split it by what it does
 
 
 def _modules() -> list[Path]:
@@ -104,13 +107,25 @@ def test_the_library_never_imports_the_app_or_viser():
                     assert not name.split(".")[0] in ("viser", "app"), f"{path.name} imports {name}"
 
 
-CLASS_LINES_MAX = 300
-
-
 def test_no_class_is_over_300_lines():
-    """Rooms of a livable size: a class longer than this is doing more than one thing."""
-    for path in _modules():
-        for node in ast.walk(ast.parse(path.read_text())):
+    """Rooms of a livable size, in the library and the app: a class that grows past the limit is
+    split by responsibility (the panel's tabs, the session's commands), not left to grow."""
+    too_long = []
+    for path in sorted(SRC.rglob("*.py")) + sorted(APP.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.ClassDef):
                 lines = node.end_lineno - node.lineno + 1
-                assert lines <= CLASS_LINES_MAX, f"{path.relative_to(SRC)}: class {node.name} has {lines} lines"
+                if lines > CLASS_LINES_MAX:
+                    too_long.append(f"{path.relative_to(ROOT)}: {node.name} is {lines} lines")
+    assert not too_long, f"classes over {CLASS_LINES_MAX} lines: " + "; ".join(too_long)
+
+
+def test_every_package_folder_is_installed():
+    """pyproject finds the packages: every folder of src/vmc and app/ with an __init__ is one."""
+    import tomllib
+
+    find = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]
+    assert set(find["include"]) >= {"vmc", "vmc.*", "app", "app.*"} and set(find["where"]) == {"src", "."}
+    for folder in (SRC, APP):
+        for init in folder.rglob("__init__.py"):
+            assert init.parent == folder or (init.parent.parent / "__init__.py").is_file(), init
