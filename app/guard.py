@@ -5,8 +5,10 @@ value: a 4-element "Move dx, dy, dz", a string for a slider, a list for a checkb
 megabyte of text, a property other than the value (`disabled`). `MessageGuard` sits in front of
 viser's own handlers of GUI and transform-control updates and lets through only what the
 element could have sent itself: the value, of the element's type and length, finite, within
-the slider's range, one of the dropdown's options, text of bounded length. Anything else is
-refused in one line (`on_refused`, shown in the status line) and counted; nothing changes.
+the slider's (or vector's) range, one of the dropdown's options, text of bounded length. Anything
+else is refused in one line (`on_refused`, shown in the status line) and counted; nothing changes,
+and the client that sent it is sent the value in force, so that its box shows what the app uses
+(a refused 300-character map name once stayed in the box while Save used the name before it).
 Updates that come faster than `THROTTLE` apart from one client for one element are latest-wins:
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
@@ -106,6 +108,10 @@ def value_problem(impl, value) -> str | None:
             return f"{label!r} takes {len(current)} numbers, got {_shown(value)}"
         if not all(_is_number(v) for v in value):
             return f"{label!r} takes {len(current)} finite numbers, got {_shown(value)}"
+        low, high = getattr(props, "min", None), getattr(props, "max", None)
+        if any((lo is not None and v < lo) or (hi is not None and v > hi)
+               for v, lo, hi in zip(value, low or (None,) * len(value), high or (None,) * len(value))):
+            return f"{label!r} takes numbers in [{_range(low)}, {_range(high)}], got {_shown(value)}"
         return None
     if isinstance(current, (int, float)):
         if not _is_number(value):
@@ -130,6 +136,11 @@ def _shown(value) -> str:
     return bounded(repr(value), 40)
 
 
+def _range(ends) -> str:
+    """A vector's lower or upper ends, "(-0.7, -0.7, -0.7)", or "none" without them."""
+    return "none" if ends is None else "(" + ", ".join(f"{v:g}" for v in ends) + ")"
+
+
 class MessageGuard:
     """Checks GUI and transform-control updates from clients before viser's handlers run.
 
@@ -143,15 +154,27 @@ class MessageGuard:
         self.dropped = 0  # updates replaced by a later one of the same client and element
         self.disconnected = 0  # clients cut off for flooding
         self._last, self._waiting, self._window, self._cut = {}, {}, {}, set()
+        self._connections = {}  # client id -> its connection (to send it the value in force)
         # viser hands every incoming message to the server's handlers and to the client's own
         # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
         decode_or_refuse()
         ws = server._websock_server
         ws._handle_incoming_message = self._wrap(ws._handle_incoming_message, tell=True)
         ws.on_client_connect(self._guard_client)
+        ws.on_client_disconnect(lambda connection: self._connections.pop(connection.client_id, None))
 
     def _guard_client(self, connection) -> None:
+        self._connections[connection.client_id] = connection
         connection._handle_incoming_message = self._wrap(connection._handle_incoming_message, tell=False)
+
+    def _show_value_in_force(self, client_id, message) -> None:
+        """After refusing a client's value of an element: send that client the element's value in
+        force, so that the box it typed into shows what the app uses."""
+        handle = self.server.gui._gui_input_handle_from_uuid.get(getattr(message, "uuid", None)) \
+            if isinstance(message, _messages.GuiUpdateMessage) and isinstance(message.uuid, str) else None
+        connection = self._connections.get(client_id)
+        if handle is not None and connection is not None and not handle._impl.is_button:
+            connection.queue_message(_messages.GuiUpdateMessage(handle._impl.uuid, {"value": handle.value}))
 
     def _wrap(self, handle, tell: bool):
         async def guarded(client_id, message) -> None:
@@ -176,6 +199,7 @@ class MessageGuard:
                         self.accepted += 1
                     else:
                         self.refused += 1
+                        self._show_value_in_force(client_id, message)
                         self.on_refused(f"refused a client's input: {problem}")
                 if problem is not None:
                     return

@@ -280,3 +280,51 @@ def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
         panel._sync_inputs(app.session.snapshot())
         assert speed.value == shown_speed and sigma.value == shown_sigma
     panel.error = ""
+
+
+def test_a_refused_value_is_sent_back_as_the_value_in_force(app, tmp_path):
+    """A 300-character map name (once left in the sender's box while Save used the name before
+    it), a camera move of [1e308, 0, 0] (once accepted, refused only at the Nudge with a
+    RuntimeWarning): each refused in one line, and the client that sent it is sent the value in
+    force, which is also what the app then uses."""
+    panel = app.panel
+    name, move = panel.maps.map_name, panel.cameras.nudge_shift
+    name.value, move.value = "kept-name", (0.02, 0.0, 0.0)
+    client = Client(app.port)
+    try:
+        assert wait_until(lambda: len(app.guard._connections) >= 1)
+        sent_back = []
+        for connection in list(app.guard._connections.values()):
+            queue = connection.queue_message
+            connection.queue_message = lambda m, queue=queue: (sent_back.append(m), queue(m))
+        heard = []
+        told = app.guard.on_refused
+        app.guard.on_refused = lambda line: (heard.append(line), told(line))
+        before = app.guard.refused
+        client.send("GuiUpdateMessage", uuid=_uuid(name), updates={"value": "n" * 300})
+        client.send("GuiUpdateMessage", uuid=_uuid(move), updates={"value": [1e308, 0.0, 0.0]})
+        assert wait_until(lambda: app.guard.refused == before + 2, 10, poll=0.01)
+        assert heard == ["refused a client's input: 'Map name' takes at most 200 characters, got 300",
+                         "refused a client's input: 'Move dx, dy, dz' takes numbers in [(-0.7, -0.7, -0.7), "
+                         "(0.7, 0.7, 0.7)], got [1e+308, 0.0, 0.0]"]
+        back = [(m.uuid, m.updates) for m in sent_back if isinstance(m, viser._messages.GuiUpdateMessage)]
+        assert back == [(_uuid(name), {"value": "kept-name"}), (_uuid(move), {"value": (0.02, 0.0, 0.0)})]
+        assert name.value == "kept-name" and move.value == (0.02, 0.0, 0.0)
+    finally:
+        app.guard.on_refused = told
+        client.close()
+    assert panel.maps.save_map(name.value).name == "kept-name.npz"  # what the box shows is what is saved
+
+
+def test_a_nudge_beyond_the_work_space_is_one_line_without_a_warning():
+    import warnings
+
+    from vmc import World
+
+    world = World.from_config(Config())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once "RuntimeWarning: overflow encountered in dot"
+        for move in ((1e308, 0, 0), (1e308, 1e308, 1e308)):
+            with pytest.raises(ValueError, match=r"^a nudge moves a camera by at most 0.7 \(the work space's size\), got "):
+                world.shift_camera(1, *move)
+    assert not world.cameras_moved

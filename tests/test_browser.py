@@ -104,3 +104,35 @@ def test_page_loads_renders_and_obeys_clicks(browser, tmp_path):
         page.close()
     finally:
         app.close()
+
+
+def _input(page, label: str):
+    """The input (or inputs, for a vector) of the viser control labelled `label`."""
+    return page.locator(f"xpath=//label[text()='{label}']/ancestor::div[2]//input")
+
+
+def test_a_refused_input_shows_the_value_in_force_again(browser, tmp_path):
+    """Typed into the page: a 300-character map name and a camera move of 1e308 are refused in one
+    line, and each box shows the value in force again, which Save and Nudge then use (the name box
+    once kept the refused text while Save overwrote the map of the name before it)."""
+    app = App(port=0, environment_map=False, maps_dir=str(tmp_path / "maps"))
+    try:
+        page = open_app(browser, app)
+        page.get_by_role("tab", name="Maps").click()
+        name = _input(page, "Map name")
+        name.fill("n" * 300)
+        assert wait_until(lambda: name.input_value() == "my-map")
+        assert wait_until(lambda: "'Map name' takes at most 200 characters, got 300" in page.inner_text("body"))
+        page.get_by_role("button", name="Save map").click()
+        assert wait_until(lambda: (tmp_path / "maps" / "my-map.npz").is_file())
+        page.get_by_role("tab", name="Cameras").click()
+        move = _input(page, "Move dx, dy, dz").first
+        move.fill("1e308")
+        move.press("Enter")
+        assert wait_until(lambda: "'Move dx, dy, dz' takes numbers in" in page.inner_text("body"))
+        assert wait_until(lambda: move.input_value() == "0.02") and app.panel.cameras.nudge_shift.value[0] == 0.02
+        page.get_by_role("button", name="Nudge camera 2").click()
+        assert wait_until(lambda: app.session.snapshot().cameras_moved)  # by the 0.02 in force
+        page.close()
+    finally:
+        app.close()

@@ -11,6 +11,8 @@ import time
 import numpy as np
 import viser
 
+from vmc.world.world import NUDGE_MAX_DEG
+
 from ..picture import picture_size, render
 
 PICTURE_PERIOD = 0.5  # s between panel picture updates (the 3-D views update at the push rate; the
@@ -43,11 +45,16 @@ class CamerasTab:
                                        format="jpeg", jpeg_quality=90)
                          for i, f in enumerate(panel.frames)]
         shift, turn = NUDGE_START
+        # A nudge moves a camera by at most the work space's size and turns it by at most
+        # NUDGE_MAX_DEG (World.shift_camera): values beyond are refused as they are typed (app/guard.py).
+        self._reach = panel.session.snapshot().workspace.length
         with gui.add_folder("Nudge camera 2"):
             self.nudge_shift = c(gui.add_vector3(
-                "Move dx, dy, dz", shift, step=0.005, hint="How far a nudge moves camera 2, in length units."))
+                "Move dx, dy, dz", shift, min=(-self._reach,) * 3, max=(self._reach,) * 3, step=0.005,
+                hint="How far a nudge moves camera 2, in length units (at most the work space's size)."))
             self.nudge_turn = c(gui.add_vector2(
-                "Turn yaw°, pitch°", turn, step=0.5, hint="How far a nudge turns camera 2, in degrees."))
+                "Turn yaw°, pitch°", turn, min=(-NUDGE_MAX_DEG,) * 2, max=(NUDGE_MAX_DEG,) * 2, step=0.5,
+                hint=f"How far a nudge turns camera 2, in degrees (at most {NUDGE_MAX_DEG:g})."))
             self.nudge_button = c(gui.add_button(
                 "Nudge camera 2", icon=viser.Icon.CAMERA,
                 hint="Move camera 2 without telling the learner: its error rises and it re-learns. "
@@ -67,6 +74,9 @@ class CamerasTab:
 
     def show(self, snap) -> None:
         self.restore_cameras_button.disabled = not snap.cameras_moved or self.panel.view_only
+        if snap.workspace.length != self._reach:  # another robot's scene: its own size
+            self._reach = snap.workspace.length
+            self.nudge_shift.min, self.nudge_shift.max = (-self._reach,) * 3, (self._reach,) * 3
 
     def show_pictures(self, snap, drawings) -> None:
         """Redraw the camera pictures when what they show changed, at most every PICTURE_PERIOD."""

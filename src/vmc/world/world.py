@@ -117,7 +117,7 @@ class World:
             raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
         if index not in (0, 1):
             raise ValueError(f"camera must be 1 or 2, got {index + 1}")
-        limit, moved_by = self.workspace.length, float(np.linalg.norm([dx, dy, dz]))
+        limit, moved_by = self.workspace.length, math.hypot(dx, dy, dz)  # (no overflow warning for 1e308)
         if moved_by > limit:
             raise ValueError(f"a nudge moves a camera by at most {limit:g} (the work space's size), got {moved_by:.4g}")
         if max(abs(yaw_deg), abs(pitch_deg)) > NUDGE_MAX_DEG:
