@@ -26,8 +26,17 @@ from .state import ROBOTS
 PROG = "python -m app"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (`python -m app: error: ...`, status 2), without the usage
+    block above it (as `vmc`'s own parser: the usage is `--help`'s)."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        sys.exit(2)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog=PROG, description="Live web visualiser of the vmc learner.")
+    parser = _Parser(prog=PROG, description="Live web visualiser of the vmc learner.")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (0.0.0.0 opens it to the network: see --view-only)")
     parser.add_argument("--port", type=int, default=8080, help="port (0 picks a free one; a busy one moves up)")

@@ -429,6 +429,19 @@ def test_flag_combinations_that_make_no_sense(argv):
         parse_args(argv)
 
 
+@pytest.mark.parametrize("argv, line", [
+    (["--port", "99999"], "--port must be in 0..65535, got 99999"),
+    (["--seed", "x"], "argument --seed: invalid int value: 'x'"),
+    (["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+])
+def test_a_bad_flag_is_one_line_without_the_usage(capsys, argv, line):
+    """Once argparse's four lines of usage came first."""
+    with pytest.raises(SystemExit) as exc:
+        parse_args(argv)
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == f"python -m app: error: {line} (see 'python -m app --help')\n"
+
+
 # --- in a real browser (pytest -m browser) ------------------------------------------------------
 
 
