@@ -16,7 +16,8 @@ never builds a backlog); a client sending more than `FLOOD` messages a second is
 A message that viser's own decoder cannot read (text where the target's numbers belong, an
 unknown message type, bytes that are not msgpack) once closed that connection with a traceback
 in the server log; `decode_or_refuse` puts in its place an `Undecodable`, which the guard refuses
-in one line like any other bad value, and the connection stays.
+in one line like any other bad value, and the connection stays. So does a text frame ("hello"),
+which viser's reader of a connection met with an AssertionError and closed it (1011).
 
 `bounded(text)` cuts any text the page shows.
 `bind_problem(host, port)` says in one line why the server could not listen there.
@@ -166,6 +167,27 @@ class MessageGuard:
     def _guard_client(self, connection) -> None:
         self._connections[connection.client_id] = connection
         connection._handle_incoming_message = self._wrap(connection._handle_incoming_message, tell=False)
+        raw = self.server._websock_server._live_connections.get(connection.client_id)
+        if raw is not None:  # (set before this callback; viser starts reading after it)
+            raw.recv = self._binary_only(raw.recv, connection.client_id)
+
+    def _binary_only(self, recv, client_id):
+        """The connection's `recv`, refusing text frames (viser reads binary msgpack only)."""
+        async def recv_binary(*args, **kwargs):
+            while True:
+                frame = await recv(*args, **kwargs)
+                if not isinstance(frame, str):
+                    return frame
+                if not self._flooding(client_id):
+                    self._refuse(client_id, f"a text frame ({len(frame)} characters; viser reads binary frames only)")
+        return recv_binary
+
+    def _refuse(self, client_id, reason: str) -> None:
+        """A message refused before viser could read it: one line in the log and in the page."""
+        line = f"refused a client's input: {reason}"
+        print(f"vmc app: client {client_id}: {bounded(line)}", file=sys.stderr, flush=True)
+        self.refused += 1
+        self.on_refused(line)
 
     def _show_value_in_force(self, client_id, message) -> None:
         """After refusing a client's value of an element: send that client the element's value in
@@ -184,10 +206,7 @@ class MessageGuard:
                 return
             if isinstance(message, Undecodable):
                 if tell:  # once a traceback in the server log: one line there, and in the page
-                    self.refused += 1
-                    line = f"refused a client's input: {message.reason}"
-                    print(f"vmc app: client {client_id}: {line}", file=sys.stderr, flush=True)
-                    self.on_refused(line)
+                    self._refuse(client_id, message.reason)
                 return
             if isinstance(message, GUARDED):
                 try:

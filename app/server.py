@@ -17,7 +17,7 @@ import traceback
 import viser
 
 from .guard import MessageGuard, bounded
-from . import outgoing
+from . import connection_log, outgoing
 from .panel import Panel
 from .scene import NotDrawn, Scene, framing
 from .session import Session
@@ -44,6 +44,7 @@ class App:
         self.view_only = bool(view_only)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)
         self.outgoing = outgoing.install()  # every number sent is finite (app/outgoing.py)
+        self.connection_log = connection_log.install()  # a connection it cannot handle: one line in the log
         self.server.gui.configure_theme(control_width="large", show_share_button=False)
         if not environment_map:
             self.server.scene.configure_environment_map(None)

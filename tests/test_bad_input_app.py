@@ -328,3 +328,49 @@ def test_a_nudge_beyond_the_work_space_is_one_line_without_a_warning():
             with pytest.raises(ValueError, match=r"^a nudge moves a camera by at most 0.7 \(the work space's size\), got "):
                 world.shift_camera(1, *move)
     assert not world.cameras_moved
+
+
+def test_frames_viser_cannot_handle_are_one_line_each_and_change_nothing(app, capfd):
+    """Real sockets against the running server: a websocket text frame (once an AssertionError in
+    viser and the connection closed 1011), a bare TCP connect and close, a request line that is not
+    HTTP, a 100 kB header (once "opening handshake failed" and three chained tracebacks each): one
+    line each in the log, and the app, and the connection that sent the text, go on."""
+    import socket
+
+    capfd.readouterr()
+    port, said, refused = app.port, app.connection_log.count, app.guard.refused
+    client = Client(port)
+    try:
+        client.ws.send("hello")
+        assert wait_until(lambda: app.guard.refused == refused + 1, 10, poll=0.01)
+        for payload in (b"", b"GARBAGE \x00\xff nonsense\r\n\r\n",
+                        b"GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 100_000 + b"\r\n\r\n"):
+            with socket.create_connection(("127.0.0.1", port)) as raw:
+                raw.sendall(payload)
+                if payload:
+                    raw.settimeout(10)
+                    try:
+                        raw.recv(100)  # the server's answer: it drops the connection
+                    except OSError:
+                        pass
+            expected = said + (1 if not payload else 2 if payload.startswith(b"GARBAGE") else 3)
+            assert wait_until(lambda: app.connection_log.count == expected, 10, poll=0.01)
+        # the connection that sent the text goes on: its next value is applied
+        sigma = app.panel.schedules.schedule_inputs["sigma_initial"]
+        client.send("GuiUpdateMessage", uuid=_uuid(sigma), updates={"value": 2.25})
+        assert wait_until(lambda: sigma.value == 2.25, 10)
+    finally:
+        client.close()
+    lines = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    assert "Traceback" not in "\n".join(lines)
+    refusals = [line for line in lines if "refused a" in line]
+    assert refusals[0].startswith("vmc app: client ") and refusals[0].endswith(
+        ": refused a client's input: a text frame (5 characters; viser reads binary frames only)")
+    assert [line.split(": ", 2)[2] for line in refusals[1:]] == [
+        "did not receive a valid HTTP request (connection closed while reading HTTP request line; stream ends "
+        "after 0 bytes, before end of line)",
+        "did not receive a valid HTTP request (unsupported protocol; expected HTTP/1.1: GARBAGE \\x00\\xff nonsense)",
+        "did not receive a valid HTTP request (line too long; read 100009 bytes, expected no more than 8192 bytes)"]
+    assert all(line.startswith("vmc app: refused a connection from 127.0.0.1:") for line in refusals[1:])
+    app.session.step(1)  # and the app goes on
+    assert app.session.snapshot().t >= 1
