@@ -5,8 +5,10 @@ value: a 4-element "Move dx, dy, dz", a string for a slider, a list for a checkb
 megabyte of text, a property other than the value (`disabled`). `MessageGuard` sits in front of
 viser's own handlers of GUI and transform-control updates and lets through only what the
 element could have sent itself: the value, of the element's type and length, finite, within
-the slider's range, one of the dropdown's options, text of bounded length. Anything else is
-refused in one line (`on_refused`, shown in the status line) and counted; nothing changes.
+the slider's (or vector's) range, one of the dropdown's options, text of bounded length. Anything
+else is refused in one line (`on_refused`, shown in the status line) and counted; nothing changes,
+and the client that sent it is sent the value in force, so that its box shows what the app uses
+(a refused 300-character map name once stayed in the box while Save used the name before it).
 Updates that come faster than `THROTTLE` apart from one client for one element are latest-wins:
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
@@ -14,7 +16,8 @@ never builds a backlog); a client sending more than `FLOOD` messages a second is
 A message that viser's own decoder cannot read (text where the target's numbers belong, an
 unknown message type, bytes that are not msgpack) once closed that connection with a traceback
 in the server log; `decode_or_refuse` puts in its place an `Undecodable`, which the guard refuses
-in one line like any other bad value, and the connection stays.
+in one line like any other bad value, and the connection stays. So does a text frame ("hello"),
+which viser's reader of a connection met with an AssertionError and closed it (1011).
 
 `bounded(text)` cuts any text the page shows.
 `bind_problem(host, port)` says in one line why the server could not listen there.
@@ -106,6 +109,10 @@ def value_problem(impl, value) -> str | None:
             return f"{label!r} takes {len(current)} numbers, got {_shown(value)}"
         if not all(_is_number(v) for v in value):
             return f"{label!r} takes {len(current)} finite numbers, got {_shown(value)}"
+        low, high = getattr(props, "min", None), getattr(props, "max", None)
+        if any((lo is not None and v < lo) or (hi is not None and v > hi)
+               for v, lo, hi in zip(value, low or (None,) * len(value), high or (None,) * len(value))):
+            return f"{label!r} takes numbers in [{_range(low)}, {_range(high)}], got {_shown(value)}"
         return None
     if isinstance(current, (int, float)):
         if not _is_number(value):
@@ -130,6 +137,11 @@ def _shown(value) -> str:
     return bounded(repr(value), 40)
 
 
+def _range(ends) -> str:
+    """A vector's lower or upper ends, "(-0.7, -0.7, -0.7)", or "none" without them."""
+    return "none" if ends is None else "(" + ", ".join(f"{v:g}" for v in ends) + ")"
+
+
 class MessageGuard:
     """Checks GUI and transform-control updates from clients before viser's handlers run.
 
@@ -143,15 +155,48 @@ class MessageGuard:
         self.dropped = 0  # updates replaced by a later one of the same client and element
         self.disconnected = 0  # clients cut off for flooding
         self._last, self._waiting, self._window, self._cut = {}, {}, {}, set()
+        self._connections = {}  # client id -> its connection (to send it the value in force)
         # viser hands every incoming message to the server's handlers and to the client's own
         # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
         decode_or_refuse()
         ws = server._websock_server
         ws._handle_incoming_message = self._wrap(ws._handle_incoming_message, tell=True)
         ws.on_client_connect(self._guard_client)
+        ws.on_client_disconnect(lambda connection: self._connections.pop(connection.client_id, None))
 
     def _guard_client(self, connection) -> None:
+        self._connections[connection.client_id] = connection
         connection._handle_incoming_message = self._wrap(connection._handle_incoming_message, tell=False)
+        raw = self.server._websock_server._live_connections.get(connection.client_id)
+        if raw is not None:  # (set before this callback; viser starts reading after it)
+            raw.recv = self._binary_only(raw.recv, connection.client_id)
+
+    def _binary_only(self, recv, client_id):
+        """The connection's `recv`, refusing text frames (viser reads binary msgpack only)."""
+        async def recv_binary(*args, **kwargs):
+            while True:
+                frame = await recv(*args, **kwargs)
+                if not isinstance(frame, str):
+                    return frame
+                if not self._flooding(client_id):
+                    self._refuse(client_id, f"a text frame ({len(frame)} characters; viser reads binary frames only)")
+        return recv_binary
+
+    def _refuse(self, client_id, reason: str) -> None:
+        """A message refused before viser could read it: one line in the log and in the page."""
+        line = f"refused a client's input: {reason}"
+        print(f"vmc app: client {client_id}: {bounded(line)}", file=sys.stderr, flush=True)
+        self.refused += 1
+        self.on_refused(line)
+
+    def _show_value_in_force(self, client_id, message) -> None:
+        """After refusing a client's value of an element: send that client the element's value in
+        force, so that the box it typed into shows what the app uses."""
+        handle = self.server.gui._gui_input_handle_from_uuid.get(getattr(message, "uuid", None)) \
+            if isinstance(message, _messages.GuiUpdateMessage) and isinstance(message.uuid, str) else None
+        connection = self._connections.get(client_id)
+        if handle is not None and connection is not None and not handle._impl.is_button:
+            connection.queue_message(_messages.GuiUpdateMessage(handle._impl.uuid, {"value": handle.value}))
 
     def _wrap(self, handle, tell: bool):
         async def guarded(client_id, message) -> None:
@@ -161,10 +206,7 @@ class MessageGuard:
                 return
             if isinstance(message, Undecodable):
                 if tell:  # once a traceback in the server log: one line there, and in the page
-                    self.refused += 1
-                    line = f"refused a client's input: {message.reason}"
-                    print(f"vmc app: client {client_id}: {line}", file=sys.stderr, flush=True)
-                    self.on_refused(line)
+                    self._refuse(client_id, message.reason)
                 return
             if isinstance(message, GUARDED):
                 try:
@@ -176,6 +218,7 @@ class MessageGuard:
                         self.accepted += 1
                     else:
                         self.refused += 1
+                        self._show_value_in_force(client_id, message)
                         self.on_refused(f"refused a client's input: {problem}")
                 if problem is not None:
                     return
@@ -270,7 +313,7 @@ class LatestWins:
     def __call__(self, event):
         if getattr(event, "client_id", None) is None:
             # Set from Python (the push loop showing a value, a test): run now, as viser does;
-            # deferring it would run it after the caller's own bookkeeping (e.g. `_syncing`).
+            # deferring it would run it after the caller's own bookkeeping (e.g. the panel's `syncing`).
             return self.callback(event)
         with self._lock:
             if self._running:

@@ -17,7 +17,7 @@ import traceback
 import viser
 
 from .guard import MessageGuard, bounded
-from . import outgoing
+from . import connection_log, outgoing
 from .panel import Panel
 from .scene import NotDrawn, Scene, framing
 from .session import Session
@@ -44,6 +44,7 @@ class App:
         self.view_only = bool(view_only)
         self.server = viser.ViserServer(host=host, port=port, label="vmc: visuomotor coordination", verbose=verbose)
         self.outgoing = outgoing.install()  # every number sent is finite (app/outgoing.py)
+        self.connection_log = connection_log.install()  # a connection it cannot handle: one line in the log
         self.server.gui.configure_theme(control_width="large", show_share_button=False)
         if not environment_map:
             self.server.scene.configure_environment_map(None)
@@ -121,9 +122,9 @@ class App:
         """Draw the session's current state once (the loop calls this with force=False; tests may too)."""
         with self._push_lock:
             snap = self.session.snapshot()
-            panel = self.panel
+            panel, cameras = self.panel, self.panel.cameras
             key = (snap.t, snap.generation, snap.arm_version, snap.running, snap.message, panel.error,
-                   panel.show_crosses.value, panel.show_tripods.value, snap.schedules,
+                   cameras.show_crosses.value, cameras.show_tripods.value, snap.schedules,
                    None if snap.reach is None else tuple(snap.reach.target), snap.cameras, len(snap.marks),
                    snap.options, snap.robots, snap.robot, snap.seed, snap.speed)
             if key == self._last_key and not force:
@@ -131,7 +132,7 @@ class App:
             self._last_key = key
             if self.scene.follow(snap):  # a nudged camera, another scene: the views change with it
                 panel.frames = self.scene.views.crops
-            drawings = self.scene.views.drawings(snap, crosses=panel.show_crosses.value, tripods=panel.show_tripods.value)
+            drawings = self.scene.views.drawings(snap, crosses=cameras.show_crosses.value, tripods=cameras.show_tripods.value)
             try:
                 self.scene.update(snap, drawings)
             except Exception as exc:  # the panel (status, Run/Pause) stays live and says what happened

@@ -21,8 +21,9 @@ from vmc import Config, Learner, Schedules
 from vmc.io.maps import save_learner
 
 from app.guard import bind_problem, bounded, value_problem
-from app.panel import Panel, slider_top
+from app.panel import Panel
 from app.server import App
+from app.tabs.schedules import slider_top
 from helpers import wait_until
 
 
@@ -41,8 +42,8 @@ def app(tmp_path_factory):
 
 
 def test_a_configuration_beyond_the_sliders_starts(app):
-    sigma = app.panel.schedule_inputs["sigma_initial"]
-    assert sigma.value == 8.0 and sigma.max == 20.0 and app.panel.t_max.value == 0.5
+    sigma = app.panel.schedules.schedule_inputs["sigma_initial"]
+    assert sigma.value == 8.0 and sigma.max == 20.0 and app.panel.schedules.t_max.value == 0.5
     assert slider_top(6.0, 3.0) == 6.0 and slider_top(6.0, 1000.0) == 2000.0
 
 
@@ -54,19 +55,19 @@ def test_a_map_names_only_robots_of_the_app(app, tmp_path):
     header["config"]["fields"]["arm"] = "/etc/passwd"
     members = _members(good)
     members["header.npy"] = _npy(np.array(json.dumps(header)))
-    _write(app.panel.maps_dir / "evil.npz", members)
+    _write(app.panel.maps.maps_dir / "evil.npz", members)
     robots = app.session.snapshot().robots
-    assert app.panel.load_map("evil") is None
+    assert app.panel.maps.load_map("evil") is None
     assert "learned with arm '/etc/passwd', which is not one of this app's robots" in app.panel.error
     assert app.session.snapshot().robots == robots and app.session.robot == WIDE
 
 
 def test_map_names_are_saved_as_they_are_listed_and_loaded(app):
     panel = app.panel
-    assert panel.save_map("x.") is None and "no leading or trailing dot" in panel.error
-    written = panel.save_map("UPPER.NPZ")
-    assert written.name == "UPPER.npz" and "UPPER.npz" in panel._list_maps()
-    assert panel.load_map("UPPER.NPZ") is not None and panel.error == ""
+    assert panel.maps.save_map("x.") is None and "no leading or trailing dot" in panel.error
+    written = panel.maps.save_map("UPPER.NPZ")
+    assert written.name == "UPPER.npz" and "UPPER.npz" in panel.maps._list_maps()
+    assert panel.maps.load_map("UPPER.NPZ") is not None and panel.error == ""
 
 
 CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.8, 0.6], "fov": 0.9,
@@ -109,7 +110,7 @@ def _settle(app, count: int):
 
 def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
     panel = app.panel
-    move, turn, sigma = panel.nudge_shift, panel.nudge_turn, panel.schedule_inputs["sigma_initial"]
+    move, turn, sigma = panel.cameras.nudge_shift, panel.cameras.nudge_turn, panel.schedules.schedule_inputs["sigma_initial"]
     cases = [  # (handle, value sent, applied?)
         (move, [0.01, 0.0, 0.0, 5.0], False),  # 4 elements: once a TypeError in shift_camera
         (move, [0.01, 0.0], False),  # 2: once shifted the yaw into dz
@@ -119,12 +120,12 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         (turn, [1, 2, 3], False), (turn, [float("inf"), 0], False), (turn, [1.5, 0.5], True),
         (sigma, "3", False), (sigma, [3.0], False), (sigma, float("nan"), False), (sigma, 1e308, False),
         (sigma, -1.0, False), (sigma, True, False), (sigma, 2.5, True),
-        (panel.show_crosses, 1, False), (panel.show_crosses, "yes", False), (panel.show_crosses, [], False),
-        (panel.show_crosses, True, True),
-        (panel.robot, "/etc/passwd", False), (panel.robot, 3, False), (panel.robot, ["arm3"], False),
-        (panel.map_name, 5, False), (panel.map_name, "x" * 10_000, False), (panel.map_name, "fine-name", True),
-        (panel.seed, "1", False), (panel.seed, -1, False), (panel.seed, float("inf"), False), (panel.seed, 2.0, True),
-        (panel.speed, 99.0, False), (panel.speed, 3.0, True),
+        (panel.cameras.show_crosses, 1, False), (panel.cameras.show_crosses, "yes", False), (panel.cameras.show_crosses, [], False),
+        (panel.cameras.show_crosses, True, True),
+        (panel.learn.robot, "/etc/passwd", False), (panel.learn.robot, 3, False), (panel.learn.robot, ["arm3"], False),
+        (panel.maps.map_name, 5, False), (panel.maps.map_name, "x" * 10_000, False), (panel.maps.map_name, "fine-name", True),
+        (panel.learn.seed, "1", False), (panel.learn.seed, -1, False), (panel.learn.seed, float("inf"), False), (panel.learn.seed, 2.0, True),
+        (panel.learn.speed, 99.0, False), (panel.learn.speed, 3.0, True),
     ]
     client = Client(app.port)
     # Refusals are read as the guard tells them: an accepted value's callback runs later on viser's
@@ -187,7 +188,7 @@ def test_raw_websocket_values_are_refused_in_one_line_or_applied(app):
         print(f"\n{counted} raw websocket values: {refused} refused in one line, {counted - refused} applied")
         assert counted == sent
         # and the page keeps working: a valid nudge moves camera 2 by what was accepted
-        panel.nudge()
+        panel.cameras.nudge()
         assert app.session.snapshot().cameras_moved
     finally:
         app.guard.on_refused = told
@@ -258,15 +259,15 @@ def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
     client has just sent, whose callback has not run yet, is not overwritten meanwhile (a refused
     σ in the same moment, or a new seed from another tab, once put the speed slider back)."""
     panel = app.panel
-    sigma, speed = panel.schedule_inputs["sigma_initial"], panel.speed
+    sigma, speed = panel.schedules.schedule_inputs["sigma_initial"], panel.learn.speed
     with app._push_lock:  # the app's loop waits; this test does what its next push would
         panel._sync_inputs(app.session.snapshot())
         shown_sigma, shown_speed = sigma.value, speed.value
-        panel._syncing = True  # the value arrives; its callback is still to run
+        panel.syncing = True  # the value arrives; its callback is still to run
         speed.value = shown_speed - 1.0
         sigma.value = 0.5  # and the page shows the refused σ until the next push
-        panel._syncing = False
-        panel._set_schedule("sigma_initial", -1.0)  # refused
+        panel.syncing = False
+        panel.schedules._set_schedule("sigma_initial", -1.0)  # refused
         assert "σ" in panel.error or "sigma" in panel.error
         panel._sync_inputs(app.session.snapshot())
         assert sigma.value == shown_sigma  # the refused group shows the session's value again
@@ -274,8 +275,102 @@ def test_a_refusal_or_a_change_elsewhere_leaves_a_value_just_sent_alone(app):
         robots, robot, seed, options, last_speed = panel._synced
         panel._synced = (robots, robot, seed + 1, options, last_speed)  # the seed changed elsewhere
         panel._sync_inputs(app.session.snapshot())
-        assert panel.seed.value == seed and speed.value == shown_speed - 1.0
-        panel._refused()  # a refusal of no particular group: every input shows the session again
+        assert panel.learn.seed.value == seed and speed.value == shown_speed - 1.0
+        panel.show_again()  # a refusal of no particular group: every input shows the session again
         panel._sync_inputs(app.session.snapshot())
         assert speed.value == shown_speed and sigma.value == shown_sigma
     panel.error = ""
+
+
+def test_a_refused_value_is_sent_back_as_the_value_in_force(app, tmp_path):
+    """A 300-character map name (once left in the sender's box while Save used the name before
+    it), a camera move of [1e308, 0, 0] (once accepted, refused only at the Nudge with a
+    RuntimeWarning): each refused in one line, and the client that sent it is sent the value in
+    force, which is also what the app then uses."""
+    panel = app.panel
+    name, move = panel.maps.map_name, panel.cameras.nudge_shift
+    name.value, move.value = "kept-name", (0.02, 0.0, 0.0)
+    client = Client(app.port)
+    try:
+        assert wait_until(lambda: len(app.guard._connections) >= 1)
+        sent_back = []
+        for connection in list(app.guard._connections.values()):
+            queue = connection.queue_message
+            connection.queue_message = lambda m, queue=queue: (sent_back.append(m), queue(m))
+        heard = []
+        told = app.guard.on_refused
+        app.guard.on_refused = lambda line: (heard.append(line), told(line))
+        before = app.guard.refused
+        client.send("GuiUpdateMessage", uuid=_uuid(name), updates={"value": "n" * 300})
+        client.send("GuiUpdateMessage", uuid=_uuid(move), updates={"value": [1e308, 0.0, 0.0]})
+        assert wait_until(lambda: app.guard.refused == before + 2, 10, poll=0.01)
+        assert heard == ["refused a client's input: 'Map name' takes at most 200 characters, got 300",
+                         "refused a client's input: 'Move dx, dy, dz' takes numbers in [(-0.7, -0.7, -0.7), "
+                         "(0.7, 0.7, 0.7)], got [1e+308, 0.0, 0.0]"]
+        back = [(m.uuid, m.updates) for m in sent_back if isinstance(m, viser._messages.GuiUpdateMessage)]
+        assert back == [(_uuid(name), {"value": "kept-name"}), (_uuid(move), {"value": (0.02, 0.0, 0.0)})]
+        assert name.value == "kept-name" and move.value == (0.02, 0.0, 0.0)
+    finally:
+        app.guard.on_refused = told
+        client.close()
+    assert panel.maps.save_map(name.value).name == "kept-name.npz"  # what the box shows is what is saved
+
+
+def test_a_nudge_beyond_the_work_space_is_one_line_without_a_warning():
+    import warnings
+
+    from vmc import World
+
+    world = World.from_config(Config())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once "RuntimeWarning: overflow encountered in dot"
+        for move in ((1e308, 0, 0), (1e308, 1e308, 1e308)):
+            with pytest.raises(ValueError, match=r"^a nudge moves a camera by at most 0.7 \(the work space's size\), got "):
+                world.shift_camera(1, *move)
+    assert not world.cameras_moved
+
+
+def test_frames_viser_cannot_handle_are_one_line_each_and_change_nothing(app, capfd):
+    """Real sockets against the running server: a websocket text frame (once an AssertionError in
+    viser and the connection closed 1011), a bare TCP connect and close, a request line that is not
+    HTTP, a 100 kB header (once "opening handshake failed" and three chained tracebacks each): one
+    line each in the log, and the app, and the connection that sent the text, go on."""
+    import socket
+
+    capfd.readouterr()
+    port, said, refused = app.port, app.connection_log.count, app.guard.refused
+    client = Client(port)
+    try:
+        client.ws.send("hello")
+        assert wait_until(lambda: app.guard.refused == refused + 1, 10, poll=0.01)
+        for payload in (b"", b"GARBAGE \x00\xff nonsense\r\n\r\n",
+                        b"GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 100_000 + b"\r\n\r\n"):
+            with socket.create_connection(("127.0.0.1", port)) as raw:
+                raw.sendall(payload)
+                if payload:
+                    raw.settimeout(10)
+                    try:
+                        raw.recv(100)  # the server's answer: it drops the connection
+                    except OSError:
+                        pass
+            expected = said + (1 if not payload else 2 if payload.startswith(b"GARBAGE") else 3)
+            assert wait_until(lambda: app.connection_log.count == expected, 10, poll=0.01)
+        # the connection that sent the text goes on: its next value is applied
+        sigma = app.panel.schedules.schedule_inputs["sigma_initial"]
+        client.send("GuiUpdateMessage", uuid=_uuid(sigma), updates={"value": 2.25})
+        assert wait_until(lambda: sigma.value == 2.25, 10)
+    finally:
+        client.close()
+    lines = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    assert "Traceback" not in "\n".join(lines)
+    refusals = [line for line in lines if "refused a" in line]
+    assert refusals[0].startswith("vmc app: client ") and refusals[0].endswith(
+        ": refused a client's input: a text frame (5 characters; viser reads binary frames only)")
+    assert [line.split(": ", 2)[2] for line in refusals[1:]] == [
+        "did not receive a valid HTTP request (connection closed while reading HTTP request line; stream ends "
+        "after 0 bytes, before end of line)",
+        "did not receive a valid HTTP request (unsupported protocol; expected HTTP/1.1: GARBAGE \\x00\\xff nonsense)",
+        "did not receive a valid HTTP request (line too long; read 100009 bytes, expected no more than 8192 bytes)"]
+    assert all(line.startswith("vmc app: refused a connection from 127.0.0.1:") for line in refusals[1:])
+    app.session.step(1)  # and the app goes on
+    assert app.session.snapshot().t >= 1

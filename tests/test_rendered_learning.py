@@ -51,8 +51,8 @@ class HalfBlind(World):
 
     blind = None
 
-    def move(self, theta):
-        v = super().move(theta)
+    def move(self, theta, network=None, measure=False):
+        v = super().move(theta, network, measure)
         if self.blind is not None:
             self.calls = getattr(self, "calls", 0) + 1
             if (self.calls == 1) == (self.blind == "gross"):

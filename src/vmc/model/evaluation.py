@@ -39,12 +39,12 @@ def positioning_error(learner: Learner, n_targets: int = 1000, corrections: int 
     def move(theta):
         p = world.arm.forward(theta)
         ends.append(p)
-        return world.move(theta) if pictures else world.look(p)  # (ideal cameras: World.move, the arm once)
+        return world.move(theta, measure=True) if pictures else world.look(p, measure=True)  # (World.move, the arm once)
 
     if pictures:
         targets, u = seen_targets(learner, np.array(targets), drawn)
     else:
-        u = world.look(targets)
+        u = world.look(targets, measure=True)
     position(learner.w, learner.theta, learner.A, u, move, corrections, learner.metric)
     dist = np.linalg.norm(np.stack(ends) - targets[None], axis=-1)
     if pictures:
@@ -58,14 +58,13 @@ def seen_targets(learner: Learner, targets: np.ndarray, redraw: bool) -> tuple[n
     """Targets (K, M, 3) and where the cameras see them (K, M, 4), each network's arm standing at its
     pose; with `redraw`, targets not seen are drawn again from the network's evaluation generator."""
     world, pose = learner.world, learner.pose
-    u = world.look(targets, pose=pose)
+    u = world.look(targets, measure=True, pose=pose)
     for _ in range(REDRAW_LIMIT if redraw else 0):
         unseen = ~np.isfinite(u).all(-1)
         if not unseen.any():
             break
-        k, m = np.nonzero(unseen)
-        counts = unseen.sum(-1)
-        targets[k, m] = np.concatenate([learner.config.workspace.sample(rng, int(c))
-                                        for rng, c in zip(learner.eval_rngs, counts) if c])
-        u[k, m] = world.look(targets[k, m], pose=pose[k])
+        for k in np.flatnonzero(unseen.any(-1)):  # network by network: each its own generators
+            m = np.flatnonzero(unseen[k])
+            targets[k, m] = learner.config.workspace.sample(learner.eval_rngs[k], len(m))
+            u[k, m] = world.look(targets[k, m], network=int(k), measure=True, pose=pose[k])
     return targets, u

@@ -34,11 +34,11 @@ def redrawn(learner, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for _ in range(REDRAW_LIMIT):
         if not unseen.any():
             break
-        idx = np.flatnonzero(unseen)
-        x[idx] = learner.config.workspace.sample_each([learner.train_rngs[k] for k in idx])
-        u[idx] = world.look(x[idx], pose=pose[idx])
-        learner.redrawn_count[idx] += 1
-        unseen[idx] = ~np.isfinite(u[idx]).all(-1)
+        for k in np.flatnonzero(unseen):  # network by network: each its own generators (targets, noise)
+            x[k] = learner.config.workspace.sample_each([learner.train_rngs[k]])[0]
+            u[k] = world.look(x[k:k + 1], network=int(k), pose=pose[k:k + 1])[0]
+            learner.redrawn_count[k] += 1
+            unseen[k] = not np.isfinite(u[k]).all()
     return x, u
 
 

@@ -195,10 +195,12 @@ class RenderedWorld(World):
             self._grids = key = (self.cameras, grids, camera_arrays(grids))
         return key[1]
 
-    def look(self, points: np.ndarray, pose: np.ndarray | None = None) -> np.ndarray:
+    def look(self, points: np.ndarray, network: int | None = None, measure: bool = False,
+             pose: np.ndarray | None = None) -> np.ndarray:
         """Where the cameras see target balls at `points` (..., 3), the arm standing at `pose`
         (..., L) (broadcast; None or a non-finite row: its neutral pose): (..., 4), NaN where a
-        camera does not see the target."""
+        camera does not see the target. (`network` and `measure` choose noise streams, World.look:
+        pictures have no noise, so they change nothing here.)"""
         points = np.asarray(points, dtype=float)
         shape = points.shape[:-1]
         L = self.body.n_joints
@@ -210,8 +212,9 @@ class RenderedWorld(World):
         u = self._see(points.reshape(-1, 3), pose.reshape(-1, L), TARGET_COLOUR)
         return u.reshape(shape + (4,))
 
-    def move(self, theta: np.ndarray) -> np.ndarray:
-        """Command joint angles (..., L); the detector's centroids of the marker (..., 4), NaN where unseen."""
+    def move(self, theta: np.ndarray, network: int | None = None, measure: bool = False) -> np.ndarray:
+        """Command joint angles (..., L); the detector's centroids of the marker (..., 4), NaN where
+        unseen (`network`, `measure`: as for `look`)."""
         theta = np.asarray(theta, dtype=float)
         if theta.shape[-1:] != (self.body.n_joints,):
             raise ValueError(f"joint angles must have last dimension {self.body.n_joints}, got shape {theta.shape}")

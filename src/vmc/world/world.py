@@ -3,6 +3,10 @@
 This is ground truth. The learner talks to it through two calls only: `look` (where the cameras
 see a target) and `move` (command joint angles, get back where the cameras see the end
 effector). Positions in 3-D, segment lengths and camera poses serve evaluation and pictures.
+
+Both take the images of K networks at once, network k's in row k (each network's camera noise is
+its own, vmc.world.sensors), or those of one (`network=k`); `measure=True` marks a look with
+learning off (evaluation, reaching, pictures), whose noise is a stream of its own.
 """
 
 from __future__ import annotations
@@ -56,15 +60,19 @@ class World:
 
     # --- what the learner may call ---------------------------------------------------------
 
-    def look(self, points: np.ndarray, pose: np.ndarray | None = None) -> np.ndarray:
-        """Camera images u (..., 4) of world points (..., 3). `pose` is where the arm stands (the
-        learner's last move): ideal cameras see through it, rendered ones (vmc.world.rendered) do not."""
+    def look(self, points: np.ndarray, network: int | None = None, measure: bool = False,
+             pose: np.ndarray | None = None) -> np.ndarray:
+        """Camera images u (..., 4) of world points (..., 3): (K, ..., 3) row k network k's, or all
+        network `network`'s (what tells them apart is the sensors' noise). `pose` is where the arm
+        stands (each network's last move): ideal cameras see through it, rendered ones
+        (vmc.world.rendered) do not."""
         if self.sensors is not None:
-            return self.sensors.apply(self.cameras.see(points))
+            return self.sensors.apply(self.cameras.see(points), network, measure)
         return self.cameras.see(points)
 
-    def move(self, theta: np.ndarray) -> np.ndarray:
-        """Command joint angles (..., L); return where the cameras see the end effector (..., 4)."""
+    def move(self, theta: np.ndarray, network: int | None = None, measure: bool = False) -> np.ndarray:
+        """Command joint angles (..., L); return where the cameras see the end effector (..., 4).
+        The networks as for `look`."""
         theta = np.asarray(theta, dtype=float)
         if self.fused and theta.size <= _FEW * theta.shape[-1]:
             # A few configurations (a learning step): arm and cameras as one multilinear map.
@@ -73,7 +81,7 @@ class World:
             u = self.cameras.divide(pc)
         else:
             u = self.cameras.see(self.arm.forward(theta))
-        return u if self.sensors is None else self.sensors.apply(u)
+        return u if self.sensors is None else self.sensors.apply(u, network, measure)
 
     @property
     def fused(self) -> bool:
@@ -119,7 +127,7 @@ class World:
             raise ValueError(f"camera nudge must be five finite numbers (dx, dy, dz, yaw°, pitch°), got {values}")
         if index not in (0, 1):
             raise ValueError(f"camera must be 1 or 2, got {index + 1}")
-        limit, moved_by = self.workspace.length, float(np.linalg.norm([dx, dy, dz]))
+        limit, moved_by = self.workspace.length, math.hypot(dx, dy, dz)  # (no overflow warning for 1e308)
         if moved_by > limit:
             raise ValueError(f"a nudge moves a camera by at most {limit:g} (the work space's size), got {moved_by:.4g}")
         if max(abs(yaw_deg), abs(pitch_deg)) > NUDGE_MAX_DEG:
