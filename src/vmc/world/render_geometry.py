@@ -12,7 +12,9 @@ from the URDF's own forward kinematics (yourdfpy) at the neutral pose; links fix
 
 The marker is a small ball on the end effector, along the tool direction
 (`ArmModel.tool_direction`) two radii clear of the arm's own geometry there, so that no part of
-the hand or the segment's end cap swallows it or hides a rim of it: its centre is `marker_offset`
+the hand or the segment's end cap swallows it or hides a rim of it, and further out where the
+hand or wrist is wide (until it hides the ball's centre from at most a tenth of all directions:
+the 3-joint arm and the Panda 2 radii, the UR5 3, the xArm7 4): its centre is `marker_offset`
 from the end-effector frame. (One radius clear, the 3-joint arm's end cap, wider than the ball,
 hid part of it from camera 2 at a quarter of the poses the learner had learnt after 3000 steps,
 which put the centroid 0.45 px off in the median; two radii clear, at none of them.) Nothing is
@@ -33,10 +35,12 @@ from ..core.checks import first_line
 from .urdf import RobotModelError
 
 DEFAULT_COLOUR = np.array([0.7, 0.7, 0.7])  # a visual without a colour of its own
-# The marker sits this many radii clear of the arm's own geometry along the tool direction: a gap
-# between the ball and a coloured link (whose colour would blend into the ball's edge), and wide
-# enough that a link's rim wider than the ball does not hide part of it from most views.
-MARKER_CLEARANCE = 2.0
+# The marker sits at least this many radii clear of the arm's own geometry along the tool
+# direction: a gap between the ball and a coloured link (whose colour would blend into the ball's
+# edge), wide enough that a link's rim wider than the ball does not hide part of it from most views;
+# and further out, a radius at a time (up to MARKER_CLEARANCE_MAX), until the geometry that moves
+# with the end effector hides its centre from at most MARKER_HIDDEN of all directions.
+MARKER_CLEARANCE, MARKER_CLEARANCE_MAX, MARKER_HIDDEN = 2.0, 12.0, 0.10
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -168,7 +172,7 @@ def scene_geometry(body, marker_radius: float, workspace, package_path=()) -> Sc
             links.append(built)
     clearance = _clearance(links, frames0, body, marker_radius)
     direction = body.tip[:3, :3].T @ body.tool_direction  # the tool direction in the end-effector frame
-    reach = clearance + (1.0 + MARKER_CLEARANCE) * marker_radius
+    reach = clearance + (1.0 + _gap(links, frames0, direction, clearance, marker_radius)) * marker_radius
     base = [_points(link) @ link.offset[:3, :3].T + link.offset[:3, 3] for link in links if link.frame < 0]
     floor = min(float(p[:, 2].min()) for p in base) if base else float(workspace.low[2])
     ground = min(floor, float(workspace.low[2]) - 2.0 * marker_radius)
@@ -280,6 +284,29 @@ def _points(link: Link) -> np.ndarray:
         local = corners * np.asarray(extent)
         points.append((local - solid.shift) @ solid.rotation)  # back to the link frame
     return np.concatenate(points)
+
+
+def _gap(links, frames0: np.ndarray, direction: np.ndarray, clearance: float, radius: float) -> float:
+    """How many radii the marker's ball stands clear of the arm: MARKER_CLEARANCE, or more until the
+    links moving with the end effector hide its centre from at most MARKER_HIDDEN of 2000 directions
+    spread evenly over the sphere (a wide hand or wrist hides a small ball close to it from many
+    views; the learner learns nothing from a move it does not see, and stays where it does not see)."""
+    from .render import nearest_hits
+
+    k = np.arange(2000) + 0.5  # a Fibonacci sphere: directions spread evenly, the same every time
+    z, phi = 1.0 - 2.0 * k / 2000, np.pi * (1.0 + np.sqrt(5.0)) * k
+    rays = np.stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z], axis=1)
+    ee = frames0[-1]
+    axis = ee[:3, :3] @ direction
+    rigid = [link for link in links if link.frame == len(frames0) - 2]
+    gap = MARKER_CLEARANCE
+    while gap < MARKER_CLEARANCE_MAX:
+        centre = ee[:3, 3] + (clearance + (1.0 + gap) * radius) * axis
+        hidden = np.isfinite(nearest_hits(rigid, frames0, np.broadcast_to(centre, rays.shape).copy(), rays)).mean()
+        if hidden <= MARKER_HIDDEN:
+            break
+        gap += 1.0
+    return gap
 
 
 def _clearance(links, frames0: np.ndarray, body, radius: float) -> float:
