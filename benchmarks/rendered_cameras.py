@@ -98,7 +98,6 @@ def main(argv=None) -> None:
     if args.figure:
         figure(args.figure)
         return
-    os.environ.setdefault("VMC_THREADS", "1")
     one_blas_thread()
     parts = set(args.only.split(","))
     print(f"rendered cameras, 512 px; {time.strftime('%Y-%m-%d %H:%M')}, load average "
@@ -206,4 +205,5 @@ def figure(path: str, arm: str = "panda", steps: int = 3000) -> None:
 
 
 if __name__ == "__main__":
+    os.environ.setdefault("VMC_THREADS", "1")  # one thread: the speeds are per core
     main()

@@ -208,3 +208,21 @@ def test_the_compiled_rule_learns_the_same_from_a_corrective_move_no_camera_saw(
         results.append(learner)
     assert np.allclose(results[0].theta, results[1].theta, atol=1e-12)
     assert np.allclose(results[0].w, results[1].w, atol=1e-12)
+
+
+def test_the_benchmark_prints_its_table(capsys):
+    """benchmarks/rendered_cameras.py (docs/cameras.md's tables): a row of speed and bias, cut short."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "rendered_cameras.py"
+    spec = importlib.util.spec_from_file_location("rendered_cameras", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--arms", "arm3", "--only", "speed,bias", "--speed-steps", "30", "--bias-views", "60"])
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].startswith("| arm | steps/s rendered | ideal (compiled) | ideal (NumPy rule) | bias median")
+    row = [cell.strip() for cell in out[3].strip("|").split("|")]
+    assert row[0] == "arm3" and all(float(x) > 0 for x in row[1:4])
+    median, high = (float(x) for x in row[4].split("/"))
+    assert 0 < median <= high < 1.0
