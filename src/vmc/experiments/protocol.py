@@ -119,13 +119,13 @@ class Plan:
 
     @classmethod
     def change(cls, steps: int, event: Event | None, eval_every: int = BOOK_EVAL_EVERY, dense_every: int = 25,
-               dense_span: int = 500) -> "Plan":
-        """A run with one change (or none): measured every `eval_every` steps, and every
-        `dense_every` steps for `dense_span` steps after the change, so recovery is seen."""
+               dense_span: int = 500, evaluations: tuple[int, ...] = ()) -> "Plan":
+        """A run with one change (or none): measured every `eval_every` steps, at `evaluations`, and
+        every `dense_every` steps for `dense_span` steps after the change, so recovery is seen."""
         if event is None:
-            return cls(steps, eval_every)
+            return cls(steps, eval_every, evaluations=tuple(evaluations))
         dense = range(event.at, min(steps, event.at + dense_span) + 1, dense_every)
-        return cls(steps, eval_every, evaluations=tuple(dense), events=(event,))
+        return cls(steps, eval_every, evaluations=tuple(dense) + tuple(evaluations), events=(event,))
 
     def stopping_at(self, step: int | None) -> "Plan":
         """This plan with (only) a stop after `step` steps added; None removes the stops."""

@@ -135,8 +135,10 @@ class VariantResult:
 
 def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), eval_every: int = 100,
                 dense_every: int = 25, dense_span: int = 500, eval_targets: int = 1000,
-                progress: Callable[[int, int], None] | None = None, name: str = "") -> VariantResult:
-    """Learn, change the world once, and measure (before and just after the change, densely after it)."""
+                progress: Callable[[int, int], None] | None = None, name: str = "",
+                evaluations: Sequence[int] = ()) -> VariantResult:
+    """Learn, change the world once, and measure (before and just after the change, densely after
+    it, and at the further steps `evaluations`)."""
     at = change.at if change.kind != "none" else None
     if at is not None and not 0 < at <= steps:
         raise ExperimentError(f"change step {at} lies outside the run (1..{steps})")
@@ -150,7 +152,7 @@ def run_variant(config: Config, steps: int = 10_000, change: Change = Change(), 
         out_changed.append(bool(changed))
         out_err.append(positioning_error(learner, eval_targets, corrections=2))
 
-    plan = Plan.change(steps, change.event, eval_every, dense_every, dense_span)
+    plan = Plan.change(steps, change.event, eval_every, dense_every, dense_span, tuple(evaluations))
     Driver(learner, plan, evaluate=measure, on_event=changed.append, progress=progress).run()
     curve = Curve(np.array(out_step), np.array(out_changed), np.array(out_err), tuple(config.seeds), at,
                   time.perf_counter() - started, tuple(int(d) for d in learner.diverged_at),

@@ -50,8 +50,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-__all__ = ["auto_scene", "check_config", "config_from_dict", "config_to_dict", "config_to_toml", "load_config",
-           "merge_with_file", "scene_from_dict", "with_auto_scene"]
+__all__ = ["Fields", "auto_scene", "check_config", "config_from_dict", "config_to_dict", "config_to_toml",
+           "load_config", "merge_with_file", "read_toml", "scene_from_dict", "with_auto_scene"]
 
 SCHEMA = {
     "arm": {"urdf", "ee_link", "extension"},
@@ -77,8 +77,8 @@ LATTICE_MAX_NODES = 4096
 MAX_SEEDS = 64
 
 
-class _Fields:
-    """Field checks that name `source: field` in every message."""
+class Fields:
+    """Field checks that name `source: field` in every message (configuration files, sweep SPECs)."""
 
     def __init__(self, source: str):
         self.source = source
@@ -158,21 +158,7 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
     RobotModelError with one line naming the file and the field.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(_config_text(path))
-        limits.check_nesting(data, f"{path.name}: not valid TOML here")
-    except limits.LimitError as exc:
-        raise ConfigError(str(exc)) from None
-    except RecursionError:
-        raise ConfigError(f"{path.name}: not valid TOML here (nested deeper than {limits.NESTING})") from None
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {path}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file {path} is a folder") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    data = read_toml(path)
     if auto is not None:
         data.setdefault("scene", {})
         if isinstance(data["scene"], dict):
@@ -183,17 +169,39 @@ def load_config(path: str | os.PathLike, *, auto: bool | None = None, seeds=None
     return config_from_dict(data, source=path.name, base_dir=path.parent, seeds=seeds, check_scene=check)
 
 
-def _config_text(path: Path) -> str:
+def read_toml(path: str | os.PathLike, what: str = "config file") -> dict:
+    """A small TOML file (a configuration, a sweep's SPEC) as a dict, or one ConfigError line naming
+    the file: missing, a folder or a device, too large, not UTF-8, not TOML, nested too deep."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(_config_text(path, what))
+        limits.check_nesting(data, f"{path.name}: not valid TOML here")
+    except limits.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+    except RecursionError:
+        raise ConfigError(f"{path.name}: not valid TOML here (nested deeper than {limits.NESTING})") from None
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} {path} is a folder") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    return data
+
+
+def _config_text(path: Path, what: str = "config file") -> str:
     """The file's text: a regular file of at most `limits.CONFIG_FILE_BYTES` (never a device or FIFO)."""
     info = path.stat()
     if stat.S_ISDIR(info.st_mode):
         raise IsADirectoryError(path)
     if not stat.S_ISREG(info.st_mode):
-        raise ConfigError(f"config file {path} is not a regular file (a device, FIFO or socket)")
+        raise ConfigError(f"{what} {path} is not a regular file (a device, FIFO or socket)")
     with open(path, "rb") as f:
         data = f.read(limits.CONFIG_FILE_BYTES + 1)
     if len(data) > limits.CONFIG_FILE_BYTES:
-        raise ConfigError(f"config file {path} is larger than {limits.size_text(limits.CONFIG_FILE_BYTES)} "
+        raise ConfigError(f"{what} {path} is larger than {limits.size_text(limits.CONFIG_FILE_BYTES)} "
                           f"(a configuration is kilobytes)")
     return data.decode("utf-8")
 
@@ -201,7 +209,7 @@ def _config_text(path: Path) -> str:
 def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.PathLike | None = None,
                      seeds=None, check_scene: bool = True) -> Config:
     """A Config from the schema's nested dict (a parsed TOML file, or a saved map's header)."""
-    f = _Fields(source)
+    f = Fields(source)
     f.table("", data, set(SCHEMA))
     sections = {name: f.table(name, data.get(name, {}), keys) for name, keys in SCHEMA.items()}
     changes: dict = {}
@@ -308,7 +316,7 @@ FLAG_NAMES = {"theta_low": "--theta-low", "theta_high": "--theta-high", "extensi
 def check_config(config: Config, source: str = "config", *, arm: ArmModel | None = None, reach: bool = True,
                  names: dict[str, str] = TOML_NAMES) -> None:
     """Check what needs the arm: joint counts, the extension, and the scene (reach, sight, depth)."""
-    f = _Fields(source)
+    f = Fields(source)
     if arm is None:
         arm = _load_arm(f, config.arm, config.ee_link, names.get("arm"))
     try:
@@ -332,7 +340,7 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
 
 def with_auto_scene(config: Config) -> Config:
     """`config` with the work space and cameras derived from its arm's reach (`auto_scene`)."""
-    arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link, None)
+    arm = _load_arm(Fields("--auto-scene"), config.arm, config.ee_link, None)
     workspace, cameras = auto_scene(arm, n_nodes=config.n_nodes)
     return config.replace(workspace=workspace, cameras=cameras)
 
@@ -368,7 +376,7 @@ check_scene_fn = check_scene  # `check_scene` is also a keyword argument above
 
 def scene_from_dict(scene: dict, *, source: str = "config") -> tuple[WorkSpace, StereoPair]:
     """The work space and cameras of a [scene] table; missing parts are the book's."""
-    f = _Fields(source)
+    f = Fields(source)
     f.table("scene", scene, SCHEMA["scene"])
     workspace = WorkSpace()
     if "workspace" in scene:
@@ -401,7 +409,7 @@ def scene_from_dict(scene: dict, *, source: str = "config") -> tuple[WorkSpace, 
     return workspace, StereoPair(tuple(cameras))
 
 
-def _urdf(f: _Fields, value, base_dir) -> str:
+def _urdf(f: Fields, value, base_dir) -> str:
     text = f.text("arm.urdf", value)
     candidate = Path(text).expanduser()
     if base_dir is not None and not candidate.is_absolute() and (Path(base_dir) / candidate).is_file():
@@ -409,7 +417,7 @@ def _urdf(f: _Fields, value, base_dir) -> str:
     return text
 
 
-def _load_arm(f: _Fields, arm: str, ee_link: str, field: str | None = "arm") -> ArmModel:
+def _load_arm(f: Fields, arm: str, ee_link: str, field: str | None = "arm") -> ArmModel:
     try:
         return ArmModel.from_urdf(arm, ee_link)
     except RobotModelError as exc:
@@ -426,7 +434,7 @@ def _seeds_hint(n: int) -> str:
             f"[{count}] for {n} network{'s' if n != 1 else ''} (as --seeds {n} makes)")
 
 
-def _lattice(f: _Fields, value) -> tuple[int, int, int]:
+def _lattice(f: Fields, value) -> tuple[int, int, int]:
     if not isinstance(value, list) or len(value) != 3:
         f.fail("lattice.shape", f"must be three whole numbers like [7, 12, 4], got {_shown(value)}")
     shape = tuple(f.number(f"lattice.shape[{i}]", n, low=LATTICE_MIN, high=64, integer=True)
@@ -437,7 +445,7 @@ def _lattice(f: _Fields, value) -> tuple[int, int, int]:
     return shape
 
 
-def _schedules(f: _Fields, table: dict) -> Schedules:
+def _schedules(f: Fields, table: dict) -> Schedules:
     base = Schedules()
     t_max = f.number("schedules.t_max", table["t_max"], low=0, low_open=True) if "t_max" in table else None
     out = {}
@@ -457,7 +465,7 @@ def _schedules(f: _Fields, table: dict) -> Schedules:
     return _build(f, "schedules", Schedules, **out)
 
 
-def _record(f: _Fields, field: str, table, cls, keys: set[str]):
+def _record(f: Fields, field: str, table, cls, keys: set[str]):
     """A frozen dataclass (SensorModel, RelearnConfig, GasConfig) from a TOML table of its fields,
     each checked against the type of its default; the class checks the ranges."""
     f.table(field, table, keys)
@@ -476,7 +484,7 @@ def _record(f: _Fields, field: str, table, cls, keys: set[str]):
     return _build(f, field, cls, **values)
 
 
-def _build(f: _Fields, field: str, cls, *args, **kwargs):
+def _build(f: Fields, field: str, cls, *args, **kwargs):
     """cls(...), with its own ValueError/ConfigError turned into one line naming the file."""
     try:
         return cls(*args, **kwargs)
