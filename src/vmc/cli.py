@@ -1,4 +1,4 @@
-"""The `vmc` command: `vmc curve`, `vmc figures`, `vmc bench`.
+"""The `vmc` command: `vmc curve`, `vmc figures`, `vmc compare`, `vmc sweep`, `vmc bench`, ...
 
 Heavy modules are imported inside the commands, so `vmc --help` starts quickly (no viser, no
 matplotlib). A bad value on the command line or in the configuration prints one line,
@@ -270,6 +270,34 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _model_options(v)
     v.set_defaults(run=cmd_compare)
+
+    sw = sub.add_parser("sweep", help="many runs over schedules, robots and variants: one table, a summary, plots",
+                        usage="vmc sweep SPEC --out DIR [--engine local|ray] [--workers N] [--address ADDR] "
+                              "[options]",
+                        description="Run every point of SPEC (a TOML file: a base configuration, the fields to "
+                                    "vary as a grid, given points or random samples, seeds, steps and measures; "
+                                    "docs/sweeps.md) with every seed: DIR/results.parquet (one row per run, "
+                                    "written as results arrive), DIR/summary.md and plots. A killed sweep "
+                                    "resumes where it stopped when run again with the same --out.")
+    sw.add_argument("spec", metavar="SPEC", help="the sweep's TOML file")
+    sw.add_argument("--out", required=True, metavar="DIR", help="output directory (created if needed)")
+    sw.add_argument("--engine", choices=("local", "ray"), default="local",
+                    help="local worker processes (default) or a Ray cluster (the extra [cluster])")
+    sw.add_argument("--workers", type=_int_at_least(1), default=None, metavar="N",
+                    help="local worker processes, or the CPUs of the local Ray cluster started without --address "
+                         "(default: every core)")
+    sw.add_argument("--address", default=None, metavar="ADDR",
+                    help="with --engine ray: a running cluster (the address `ray start --head` prints; auto: "
+                         "the one on this machine); default: start a local one")
+    sw.add_argument("--retries", type=_int_at_least(0), default=2, metavar="R",
+                    help="times a run is tried again after its worker died (default 2)")
+    sw.add_argument("--lockstep", type=_int_at_least(1), default=8, metavar="K",
+                    help="seeds of a point trained together by one learner where that is exact (default 8; the "
+                         "results are the same with any K)")
+    sw.add_argument("--dry-run", action="store_true", help="check SPEC and list its points; run nothing")
+    sw.add_argument("--no-plot", action="store_true", help="no figures")
+    sw.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+    sw.set_defaults(run=cmd_sweep)
 
     ro = sub.add_parser("robots", help="the gallery of well-known arms for --robot NAME: joints, end-effector links",
                         description="List the gallery's arms (from the optional example-robot-data package).")
@@ -603,6 +631,45 @@ def cmd_compare(args) -> int:
     if diverged:
         print(f"vmc: error: {'; '.join(diverged)}", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .experiments.sweep import Sweep
+    from .experiments.sweep_report import summary
+    from .experiments.sweep_runs import label
+    from .experiments.sweep_spec import load_spec
+
+    if args.address is not None and args.engine != "ray":
+        raise UsageError("--address names a Ray cluster: give --engine ray too")
+    spec = load_spec(args.spec)
+    sweep = Sweep(spec, args.lockstep)  # every point checked before anything is written
+    if args.dry_run:
+        points = sweep.points
+        print(f"{spec.source}: {len(points)} point(s) x {len(spec.seeds)} seed(s) = {spec.n_runs} runs of "
+              f"{spec.steps} steps")
+        for p in points[:20]:
+            print(f"  point {p.index}: {label(p.values) or 'the base'}" + (f"  [cannot run: {p.failure}]" if p.failure else ""))
+        if len(points) > 20:
+            print(f"  ... and {len(points) - 20} more")
+        return 0
+    out = _out_dir(args.out)
+    _pictures_possible(args)
+    command = "vmc " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else ""
+    try:
+        result = sweep.run(out, args.engine, args.workers, args.address, args.retries, plot=not args.no_plot,
+                           progress=not args.quiet, command=command)
+    except KeyboardInterrupt:
+        print(f"vmc: interrupted; the finished runs are kept in {out}: the same command resumes", file=sys.stderr)
+        return 130
+    columns = [n for n in result.rows[0] if n not in ("run", "point", "seed", "key", *result.fields)] if result.rows else []
+    print(summary(result.rows, result.fields, columns, spec.name, correction=spec.measures.correction, limit=15)
+          .replace(f"# {spec.name}\n\n", "", 1), end="")
+    c = result.counts()
+    deaths = f"; {result.worker_deaths} worker(s) died and were replaced" if result.worker_deaths else ""
+    print(f"{result.ran} run(s) run now, {result.reused} found done; {c['ok']} ok, {c['diverged']} diverged, "
+          f"{c['error']} failed; {result.seconds:.1f} s{deaths}")
+    print("wrote " + ", ".join(str(f) for f in result.files))
     return 0
 
 
