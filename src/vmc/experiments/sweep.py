@@ -181,28 +181,28 @@ class Sweep:
             done = keys & set(outcomes)
             units = make_units(points, spec.seeds, done, self.resolver.protocol, self.lockstep)
             todo = sum(len(u.keys) for u in units)
-            where = ""
-            if units:
-                warm_up(units)
+            summary = (f"sweep {spec.name}: {len(points)} point(s) x {len(spec.seeds)} seed(s) = {spec.n_runs} runs; "
+                       f"{len(done)} done before, {todo} to run")
+            if not units:
+                log(summary)
+            else:
                 runner = make_engine(engine, workers, address, retries)
-                where = f" on {runner.name} with {runner.workers} worker(s)"
-            log(f"sweep {spec.name}: {len(points)} point(s) x {len(spec.seeds)} seed(s) = {spec.n_runs} runs; "
-                f"{len(done)} done before, {todo} to run{where}")
-            if units:
-                bar = Progress(todo, progress)
-
-                def on_rows(unit, rows):
-                    store.add(rows)
-                    outcomes.update((r["key"], r) for r in rows)
-                    bar.update(rows)
-
                 try:
+                    runner.start()  # the workers start while this process warms numba's cache up
+                    warm_up(units)
+                    log(f"{summary} on {runner.name} with {runner.workers} worker(s)")
+                    bar = Progress(todo, progress)
+
+                    def on_rows(unit, rows):
+                        store.add(rows)
+                        outcomes.update((r["key"], r) for r in rows)
+                        bar.update(rows)
+
                     runner.run(Batcher(units, runner.workers, runner.seconds), on_rows)
                 finally:
                     store.flush()
                     deaths = getattr(runner, "deaths", 0)
-                    if hasattr(runner, "close"):
-                        runner.close()
+                    runner.close()
             store.compact(outcomes)
             rows = table_rows(spec, points, outcomes, self.resolver.protocol, self.columns)
             write_table(out / RESULTS, rows, list(spec.fields), self.columns)

@@ -139,6 +139,9 @@ def _die_with(parent: int) -> None:
 def _worker_main(conn, parent: int) -> None:
     _die_with(parent)
     one_blas_thread()
+    from ..model.learner import compiled_kernel
+
+    compiled_kernel()  # numba imported while the sweep warms the cache up, before the first task
     while True:
         try:
             task = conn.recv()
@@ -184,10 +187,18 @@ class LocalEngine:
         self.workers = workers or cores()
         self.retries, self.seconds = retries, seconds
         self.deaths = 0
+        self.slots: list[_Slot] = []
+
+    def start(self) -> None:
+        """Start the workers (they import vmc and numba meanwhile, then wait for their first task)."""
+        ctx = multiprocessing.get_context("spawn")
+        self.slots = [_Slot(ctx) for _ in range(self.workers)]
 
     def run(self, batcher: Batcher, on_rows: OnRows) -> None:
         ctx = multiprocessing.get_context("spawn")
-        slots = [_Slot(ctx) for _ in range(self.workers)]
+        if not self.slots:
+            self.start()
+        slots = self.slots
         attempts: collections.Counter = collections.Counter()
         clean = False
         try:
@@ -219,6 +230,14 @@ class LocalEngine:
                 if slot.proc.is_alive():
                     slot.proc.kill()
                     slot.proc.join()
+            self.slots = []
+
+    def close(self) -> None:
+        """Stop workers started but never given a run (an error before the sweep ran)."""
+        for slot in self.slots:
+            slot.proc.kill()
+            slot.proc.join()
+        self.slots = []
 
     def _serve(self, slot: _Slot, batcher: Batcher, on_rows: OnRows) -> bool:
         """Take the worker's messages; False if it died."""
@@ -283,6 +302,9 @@ class RayEngine:
             env[KILL_ENV] = os.environ[KILL_ENV]
         self.remote = ray.remote(num_cpus=1, max_retries=retries)(_ray_task).options(
             runtime_env={"env_vars": env})
+
+    def start(self) -> None:
+        """Nothing to start: ray.init is done, and Ray starts its workers with the first tasks."""
 
     def run(self, batcher: Batcher, on_rows: OnRows) -> None:
         ray = self.ray
