@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -49,27 +50,41 @@ def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def bare_loop(spec, lockstep: bool) -> float:
+def cpu() -> float:
+    """CPU seconds of this process and of its children that have ended (the local workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed(run) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of run()."""
+    wall, used = time.perf_counter(), cpu()
+    run()
+    return time.perf_counter() - wall, cpu() - used
+
+
+def bare_loop(spec, lockstep: bool) -> tuple[float, float]:
     """run_curve over the same runs in this process: one learner per point, or one per run."""
     from vmc.experiments.curves import run_curve
     from vmc.experiments.sweep_runs import PointResolver
 
     points = PointResolver(spec).points()
-    started = time.perf_counter()
-    for p in points:
-        for seeds in ([spec.seeds] if lockstep else [(s,) for s in spec.seeds]):
-            run_curve(p.config.with_seeds(seeds), steps=spec.steps, extend_at=None, eval_every=spec.eval_every,
-                      eval_targets=spec.eval_targets)
-    return time.perf_counter() - started
+
+    def loop():
+        for p in points:
+            for seeds in ([spec.seeds] if lockstep else [(s,) for s in spec.seeds]):
+                run_curve(p.config.with_seeds(seeds), steps=spec.steps, extend_at=None, eval_every=spec.eval_every,
+                          eval_targets=spec.eval_targets)
+    return timed(loop)
 
 
-def sweep(spec, out: Path, **options) -> float:
+def sweep(spec, out: Path, **options) -> tuple[float, float]:
     from vmc.experiments.sweep import run_sweep
 
-    started = time.perf_counter()
-    result = run_sweep(spec, out, plot=False, progress=False, log=lambda *_: None, **options)
-    assert result.ran == spec.n_runs and result.counts()["ok"] == spec.n_runs, result.counts()
-    return time.perf_counter() - started
+    def run():
+        result = run_sweep(spec, out, plot=False, progress=False, log=lambda *_: None, **options)
+        assert result.ran == spec.n_runs and result.counts()["ok"] == spec.n_runs, result.counts()
+    return timed(run)
 
 
 def killed_halfway(spec_path: Path, out: Path, runs: int) -> tuple[float, int]:
@@ -130,14 +145,14 @@ def main() -> None:
         print(f"{n} runs ({len(spec.points)} points x 8 seeds) of {spec.steps} steps; load average {load()}")
         print(f"a worker's start (import, first learner, numba cache): {worker_start():.2f} s")
         rows = []
-        bare8 = bare_loop(spec, lockstep=True)
-        rows.append(("bare loop of run_curve, 8 seeds per learner, 1 process", bare8))
-        bare1 = bare_loop(spec, lockstep=False)
-        rows.append(("bare loop of run_curve, 1 seed per learner, 1 process", bare1))
-        one = sweep(spec, tmp / "one", workers=1)
-        rows.append(("vmc sweep, local, 1 worker", one))
-        two = sweep(spec, tmp / "two", workers=2)
-        rows.append(("vmc sweep, local, 2 workers", two))
+        bare8, bare8_cpu = bare_loop(spec, lockstep=True)
+        rows.append(("bare loop of run_curve, 8 seeds per learner, 1 process", bare8, bare8_cpu))
+        bare1, bare1_cpu = bare_loop(spec, lockstep=False)
+        rows.append(("bare loop of run_curve, 1 seed per learner, 1 process", bare1, bare1_cpu))
+        one, one_cpu = sweep(spec, tmp / "one", workers=1)
+        rows.append(("vmc sweep, local, 1 worker", one, one_cpu))
+        two, two_cpu = sweep(spec, tmp / "two", workers=2)
+        rows.append(("vmc sweep, local, 2 workers", two, two_cpu))
         ray_time = ray_init = None
         if not args.no_ray:
             import ray
@@ -145,21 +160,26 @@ def main() -> None:
             started = time.perf_counter()
             ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
             ray_init = time.perf_counter() - started
-            ray_time = sweep(spec, tmp / "ray", engine="ray")
+            ray_time, _ = sweep(spec, tmp / "ray", engine="ray")
             ray.shutdown()
-            rows.append(("vmc sweep, Ray, local cluster of 2 CPUs", ray_time))
+            rows.append(("vmc sweep, Ray, local cluster of 2 CPUs", ray_time, None))
         rerun, held = killed_halfway(spec_path, tmp / "killed", n)
         same = (tmp / "killed" / "results.parquet").read_bytes() == (tmp / "two" / "results.parquet").read_bytes()
         print()
-        print("| how | seconds | runs/s |")
-        print("|---|---|---|")
-        for name, seconds in rows:
-            print(f"| {name} | {seconds:.1f} | {n / seconds:.1f} |")
+        print("| how | seconds | runs/s | CPU seconds per run |")
+        print("|---|---|---|---|")
+        for name, seconds, used in rows:
+            per_run = "— (Ray's workers are not this process's children)" if used is None else f"{1000 * used / n:.1f} ms"
+            print(f"| {name} | {seconds:.1f} | {n / seconds:.1f} | {per_run} |")
         print()
         print(f"- overhead of the sweep, 1 worker, against the bare loop (8 seeds per learner): "
               f"{100 * (one / bare8 - 1):+.1f} %")
-        print(f"- lockstep: 8 seeds per learner {bare1 / bare8:.2f}x as fast as one learner per seed")
-        print(f"- 2 workers against 1: {one / two:.2f}x the throughput (target >= 1.7x)")
+        print(f"- lockstep: 8 seeds per learner {bare1 / bare8:.2f}x as fast as one learner per seed "
+              f"({bare1_cpu / bare8_cpu:.2f}x in CPU time)")
+        print(f"- 2 workers against 1: {one / two:.2f}x the throughput (target >= 1.7x); CPU per run "
+              f"{two_cpu / one_cpu:.2f}x (1.00x: no parallel overhead, the 2 cores' throughput is then ~2x a quiet core's)")
+        print(f"- CPU of the sweep against the bare loop (8 seeds per learner): {100 * (one_cpu / bare8_cpu - 1):+.1f} % "
+              f"(1 worker), {100 * (two_cpu / bare8_cpu - 1):+.1f} % (2 workers)")
         if ray_time is not None:
             print(f"- Ray against the local engine, 2 CPUs each: {two / ray_time:.2f}x the local throughput "
                   f"(target >= 0.85x); ray.init took {ray_init:.1f} s, not counted")

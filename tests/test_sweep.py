@@ -36,16 +36,16 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-TINY = """
-name = "tiny"
+SHORT = """
 steps = 300
 eval_every = 100
 eval_targets = 100
-seeds = 3
 
 [base.lattice]
 shape = [3, 4, 2]
+"""  # short runs of a 24-node lattice (top-level keys first: give seeds before it)
 
+TINY = 'name = "tiny"\nseeds = 3\n' + SHORT + """
 [grid]
 "schedules.eps_out.initial" = [0.5, 0.9]
 
@@ -274,13 +274,7 @@ def test_the_table_is_the_same_with_any_workers_and_any_lockstep(reference, tmp_
 
 
 def test_failures_are_rows_with_their_reasons(tmp_path):
-    spec = spec_of("""
-        steps = 300
-        eval_every = 100
-        eval_targets = 100
-        seeds = 2
-        [base.lattice]
-        shape = [3, 4, 2]
+    spec = spec_of("seeds = 2\n" + SHORT + """
         [change]
         kind = "extend"
         at = 200

@@ -118,6 +118,8 @@ def plot_fields(rows: list[dict], axes: list[Axis], measure: str, path: Path, ti
     from .plots import _pyplot
 
     plt, _ = _pyplot()
+    from matplotlib.ticker import NullFormatter
+
     n = len(axes)
     cols = min(3, n)
     fig, grid = plt.subplots((n + cols - 1) // cols, cols, figsize=(4.6 * cols, 3.6 * ((n + cols - 1) // cols)),
@@ -140,6 +142,9 @@ def plot_fields(rows: list[dict], axes: list[Axis], measure: str, path: Path, ti
         ax.plot(centres, medians, color="tab:red", lw=1.6, marker="o", ms=3.5, label="median")
         if log:
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())  # the values' own ticks only
+            ax.set_xticks(sorted(set(x)) if len(set(x)) <= 8 else ax.get_xticks(),
+                          [f"{v:.3g}" for v in (sorted(set(x)) if len(set(x)) <= 8 else ax.get_xticks())])
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels, rotation=30 if max(map(len, labels)) > 6 else 0,
                           fontsize=8, ha="right" if max(map(len, labels)) > 6 else "center")
@@ -150,7 +155,7 @@ def plot_fields(rows: list[dict], axes: list[Axis], measure: str, path: Path, ti
         ax.set_ylabel(measure, fontsize=9)
     for ax in list(grid.flat)[n:]:
         ax.axis("off")
-    note = f"; {not_shown} diverged or failed runs (or not reached) not drawn" if not_shown else ""
+    note = f"; {not_shown} runs not drawn (diverged, failed, or never there)" if not_shown else ""
     fig.suptitle(f"{title}: {measure} per run (dots) and median (red){note}", fontsize=10)
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -94,16 +94,16 @@ class PointResolver:
     def resolve(self, index: int, values: dict) -> Point:
         spec = self.spec
         data, robot, variant, change = copy.deepcopy(spec.base), spec.robot, spec.variant, dict(spec.change)
-        for field, value in values.items():
-            if field == "robot":
-                robot = value
-            elif field == "variant":
-                variant = value
-            elif field.startswith("change."):
-                change[field[len("change."):]] = value
-            else:
-                _set(data, field, value)
         try:
+            for field, value in values.items():
+                if field == "robot":
+                    robot = value
+                elif field == "variant":
+                    variant = value
+                elif field.startswith("change."):
+                    change[field[len("change."):]] = value
+                else:
+                    _set(data, field, value)
             config, auto = self._config(data, robot, variant)
             change = self._change(change, config)
         except (ConfigError, RobotModelError, ValueError) as exc:
@@ -125,7 +125,8 @@ class PointResolver:
         """Every point of the SPEC; a SpecError if none of them can run (the SPEC's fault, then)."""
         points = [self.resolve(i, values) for i, values in enumerate(self.spec.points)]
         if points and all(p.failure for p in points):
-            raise SpecError(f"{self.spec.source}: no point can run: {points[0].failure}")
+            reason = points[0].failure.removeprefix(f"{self.spec.source}: ")
+            raise SpecError(f"{self.spec.source}: no point can run: {reason}")
         return points
 
     def _config(self, data: dict, robot, variant) -> tuple[Config, bool]:
@@ -254,8 +255,9 @@ def make_units(points: list[Point], seeds: tuple[int, ...], done: set[str], prot
 def measure_columns(protocol: Protocol, change: bool) -> list[tuple[str, str]]:
     """(name, type) of every outcome column: "str", "int" or "float" (NaN where not measured)."""
     m = protocol.measures
-    cols = [("status", "str"), ("reason", "str"), ("diverged_at", "int")]
+    cols = [("status", "str"), ("reason", "str"), ("diverged_at", "int"), ("workspace_length", "float")]
     cols += [(f"error_{n}_final", "float") for n in ERROR_NAMES]
+    cols += [("error_final_pct", "float")]  # after `correction` corrections, in % of the work space's length
     cols += [(f"error_{n}_t{t}", "float") for t in m.errors_at for n in ERROR_NAMES]
     cols += [(movements_column(level), "float") for level in m.movements_to]
     if change:
@@ -301,6 +303,8 @@ def outcome(curve: Curve, k: int, key: str, protocol: Protocol, change: Change) 
     row = {"key": key, "seed": int(seed), "status": "diverged" if diverged else "ok",
            "reason": one.divergence() or "", "diverged_at": int(diverged.get(seed, -1))}
     row.update({f"error_{n}_final": float(e) for n, e in zip(ERROR_NAMES, one.errors[-1, 0])})
+    row["workspace_length"] = float(curve.workspace_length)
+    row["error_final_pct"] = float(100 * one.errors[-1, 0, m.correction] / curve.workspace_length)
     for t in m.errors_at:
         e = one.at(t, extended=False if change.kind != "none" and t == change.at else None)
         row.update({f"error_{n}_t{t}": float(x) for n, x in zip(ERROR_NAMES, e[0] if e is not None else [np.nan] * 3)})
