@@ -13,7 +13,9 @@ values, 2000 steps, an evaluation of 300 targets every 250 steps):
 - Ray on a local cluster of 2 CPUs (`ray.init(num_cpus=2)`, its start-up timed apart);
 - a sweep killed with SIGKILL halfway (a real `vmc sweep` process, 2 workers) and run again: the
   rerun's time against the uninterrupted sweep's, and whether the tables are equal byte for byte;
-- a worker's start: a fresh process importing vmc and loading the compiled rule from numba's cache.
+- a worker's start: a fresh process importing vmc and loading the compiled rule from numba's cache;
+- the CPU of one run in the sweep's code (run_unit: the run and its measures) against run_curve,
+  the two taking turns unit by unit, so that the machine's load touches both alike.
 
 On a machine others are using, every figure moves with their load: the load average is printed
 before and after.
@@ -76,6 +78,30 @@ def bare_loop(spec, lockstep: bool) -> tuple[float, float]:
                 run_curve(p.config.with_seeds(seeds), steps=spec.steps, extend_at=None, eval_every=spec.eval_every,
                           eval_targets=spec.eval_targets)
     return timed(loop)
+
+
+def interleaved(spec, points: int = 6, repeats: int = 2) -> tuple[float, float]:
+    """CPU seconds per run of run_curve and of the sweep's run_unit on the same units, taking turns
+    unit by unit, so that a change of the machine's load touches both alike."""
+    from vmc.experiments.curves import run_curve
+    from vmc.experiments.sweep_runs import PointResolver, make_units, run_unit
+
+    resolver = PointResolver(spec)
+    chosen = resolver.points()[:points]
+    units = make_units(chosen, spec.seeds, set(), resolver.protocol)
+    run_unit(units[0])  # compiled code loaded
+    bare = swept = 0.0
+    for _ in range(repeats):
+        for unit, point in zip(units, chosen):
+            started = time.process_time()
+            run_curve(point.config.with_seeds(spec.seeds), steps=spec.steps, extend_at=None,
+                      eval_every=spec.eval_every, eval_targets=spec.eval_targets)
+            bare += time.process_time() - started
+            started = time.process_time()
+            run_unit(unit)
+            swept += time.process_time() - started
+    runs = repeats * len(units) * len(spec.seeds)
+    return bare / runs, swept / runs
 
 
 def sweep(spec, out: Path, **options) -> tuple[float, float]:
@@ -144,6 +170,9 @@ def main() -> None:
         n = spec.n_runs
         print(f"{n} runs ({len(spec.points)} points x 8 seeds) of {spec.steps} steps; load average {load()}")
         print(f"a worker's start (import, first learner, numba cache): {worker_start():.2f} s")
+        bare_cpu, unit_cpu = interleaved(spec)
+        print(f"CPU per run, taking turns on 6 points x 8 seeds (twice): run_curve {1000 * bare_cpu:.1f} ms, "
+              f"the sweep's run_unit {1000 * unit_cpu:.1f} ms ({100 * (unit_cpu / bare_cpu - 1):+.1f} %)")
         rows = []
         bare8, bare8_cpu = bare_loop(spec, lockstep=True)
         rows.append(("bare loop of run_curve, 8 seeds per learner, 1 process", bare8, bare8_cpu))

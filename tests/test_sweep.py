@@ -416,3 +416,16 @@ def test_the_command_prints_the_summary_and_what_it_wrote(tmp_path, capsys):
     assert "12 run(s) run now, 0 found done; 12 ok, 0 diverged, 0 failed" in out
     assert f"wrote {tmp_path / 'o' / 'results.parquet'}, {tmp_path / 'o' / 'summary.md'}" in out
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--address", "auto"]) == 2
+
+
+@pytest.mark.parametrize("name", ["arm3-schedules", "gallery-lattices"])
+def test_the_studies_tables_are_their_specs_runs(name):
+    """docs/sweeps.md's tables were made by their SPECs as this vmc reads them: the same runs (keys)."""
+    from vmc.experiments.sweep_spec import load_spec
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "sweeps"
+    spec = load_spec(docs / f"{name}.toml")
+    points = PointResolver(spec).points()
+    table = pq.read_table(docs / name / "results.parquet")
+    assert table.column("key").to_pylist() == [p.key(s) for p in points for s in spec.seeds]
+    assert set(table.column("status").to_pylist()) == {"ok"}
