@@ -213,7 +213,8 @@ def unit_of(config: Config, seeds, change=Change("none", 0)) -> Unit:
 
 
 @pytest.mark.parametrize("variant, arm", [("default", "arm3"), ("relearn", "arm3"), ("gas:24", "arm3"),
-                                          ("sensor:256:centroid", "arm3"), ("default", "arm5")])
+                                          ("sensor:256:centroid", "arm3"), ("sensor:256:centroid:0.3", "arm3"),
+                                          ("relearn+sensor:512:center:0.5", "arm3"), ("default", "arm5")])
 def test_a_seed_trained_with_others_is_the_seed_trained_alone(variant, arm):
     """The premise of lockstep units: every measure of every seed, bit for bit."""
     config = parse_variant(variant, Config(arm=arm, lattice_shape=(3, 4, 2)))[1]
@@ -225,20 +226,19 @@ def test_a_seed_trained_with_others_is_the_seed_trained_alone(variant, arm):
     assert all(r["status"] == "ok" and np.isfinite(r["error_corr1_final"]) for r in together)
 
 
-def test_image_noise_and_rapid_learning_run_their_seeds_one_by_one():
-    """Their networks share a generator (of noise, of replayed targets): trained together they
-    differ from alone, so the sweep never batches them."""
-    noisy = parse_variant("sensor:256:centroid:0.3", Config(lattice_shape=(3, 4, 2)))[1]
+def test_rapid_learning_runs_its_seeds_one_by_one():
+    """Its networks draw their replayed targets from one generator: trained together they differ
+    from alone, so the sweep never batches them."""
     rapid = parse_variant("rapid", Config(lattice_shape=(3, 4, 2)))[1]
-    assert not lockstep_exact(noisy) and not lockstep_exact(rapid)
-    together = run_unit(unit_of(noisy, (0, 1)))
-    alone = run_unit(unit_of(noisy, (1,)))
+    assert not lockstep_exact(rapid)
+    together = run_unit(unit_of(rapid, (0, 1)))
+    alone = run_unit(unit_of(rapid, (1,)))
     assert together[1]["error_corr1_final"] != alone[0]["error_corr1_final"]  # why they are not batched
     spec = spec_of("""
         steps = 300
         seeds = 4
         [grid]
-        variant = ["default", "sensor:256:centroid:0.3"]
+        variant = ["default", "rapid"]
     """)
     resolver = PointResolver(spec)
     units = make_units(resolver.points(), spec.seeds, set(), resolver.protocol, lockstep=8)

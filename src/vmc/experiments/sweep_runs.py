@@ -7,9 +7,9 @@ and a digest of everything that decides its results. A run is a point with one s
 grown SPEC (more samples, more seeds) reuses every run it shares with the old one.
 
 `Unit` is what one learner trains: some seeds of one point. Seeds of a point are trained together
-(in lockstep, about 20 % cheaper than one by one) only where each network is exactly what it would
-be alone (`lockstep_exact`): image noise and rapid learning draw all networks' numbers from one
-generator, so those points' seeds run one by one. `run_unit` measures every run of a unit into one
+(in lockstep, cheaper than one by one) only where each network is exactly what it would be alone
+(`lockstep_exact`): rapid learning draws all networks' replayed targets from one generator, so a
+rapid point's seeds run one by one. `run_unit` measures every run of a unit into one
 row of outcomes each (the columns of `measure_columns`); a run that diverges or raises is a row
 with its status and reason, never a lost sweep.
 """
@@ -212,10 +212,9 @@ def _set(data: dict, field: str, value) -> None:
 
 def lockstep_exact(config: Config) -> bool:
     """Whether each network of a learner of several seeds is exactly the network of that seed alone:
-    not with image noise (one noise generator for all networks, vmc.world.sensors) nor rapid
-    learning (one generator of replayed targets, vmc.beyond.rapid). tests/test_sweep.py checks it."""
-    noisy = config.sensors is not None and any(s is not None and s.noise_std > 0 for s in config.sensors)
-    return config.rapid is None and not noisy
+    not with rapid learning, whose replayed targets all networks draw from one generator
+    (vmc.beyond.rapid). tests/test_sweep.py checks it, image noise included (each network's own)."""
+    return config.rapid is None
 
 
 @dataclasses.dataclass(frozen=True)
