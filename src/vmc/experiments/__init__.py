@@ -5,7 +5,10 @@ used by every command and the app), `curves` (the learning curve of Fig. 11.7 an
 book's figures show), `variants` (several variants side by side through a change), `paths` (the
 diagonal path test of Fig. 11.10), `plots` (the pictures; matplotlib imported where it is used),
 `gallery` (how the gallery's arms learn), `cameras` (the rendered cameras' centroid bias),
-`camera_view` (a camera's live picture for the app) and `bench`, `bench_joints` (`vmc bench`).
+`camera_view` (a camera's live picture for the app), `bench`, `bench_joints` (`vmc bench`), and
+`sweep` with `sweep_spec`, `sweep_runs`, `sweep_store`, `sweep_engines`, `sweep_report` (`vmc
+sweep`: many runs over a SPEC's points and seeds, in local processes or on a Ray cluster, one
+Parquet table).
 
 May import: every other layer (vmc.core, vmc.world, vmc.beyond, vmc.model, vmc.io).
 """
