@@ -21,6 +21,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from ..io.config_file import check_config, config_from_dict, config_to_dict
 from ..model.config import Config
 from ..world import gallery
 from ..world.robot import ArmModel, RobotModelError
+from ..world.urdf import ROBOTS_DIR, robot_path
 from ..world.scene import auto_scene
 from .curves import ERROR_NAMES, Curve
 from .sweep_spec import Measures, SpecError, SpecFields, SweepSpec, merge
@@ -194,10 +196,23 @@ class PointResolver:
         return Change(kind, at, camera=camera, shift=shift, extension=size * extension)
 
     def _digest(self, config: Config, change: Change) -> str:
-        """What decides a run's results besides its seed: the config, the change, the protocol."""
-        text = json.dumps({"config": config_to_dict(config), "change": dataclasses.asdict(change),
+        """What decides a run's results besides its seed: the config, the change, the protocol.
+
+        An arm given by its file (a gallery robot, --urdf) counts by the file's bytes, not its path:
+        the same sweep has the same keys wherever vmc and the robots are installed."""
+        data = config_to_dict(config)
+        data["arm"]["urdf"] = _arm_identity(config.arm)
+        text = json.dumps({"config": data, "change": dataclasses.asdict(change),
                            "protocol": dataclasses.asdict(self.protocol)}, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _arm_identity(arm) -> str:
+    """A bundled arm's name as it is; an arm's URDF file by a digest of its contents."""
+    text = str(arm)
+    if (ROBOTS_DIR / f"{text}.urdf").is_file() and os.sep not in text:
+        return text
+    return "sha256:" + hashlib.sha256(robot_path(arm).read_bytes()).hexdigest()
 
 
 def _set(data: dict, field: str, value) -> None:
