@@ -5,9 +5,8 @@ import pytest
 
 from vmc import Config, ConfigError, Learner, positioning_error
 from vmc.model.config import Schedules
-from vmc.io.config_file import config_from_dict, config_to_dict
+from vmc.io.config_file import config_from_dict, config_to_dict, gallery_config
 from vmc.io.maps import load_learner, map_bytes
-from vmc.beyond import self_model
 from vmc.beyond.rapid import KneeSchedule, RapidConfig
 from vmc.beyond.relearn import RelearnConfig
 from vmc.experiments.variants import movements_to, parse_variant, run_variant, Change, table
@@ -51,7 +50,12 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"replay": 2.5}, "rapid replay must be a whole number"),
     ({"replay_buffer": 0}, "rapid replay_buffer must be >= 1"),
     ({"model_trust": 0}, "rapid model_trust must be > 0"),
-    ({"model_decay": 2}, "rapid model_decay must be <= 1"),
+    ({"model_noise_trust": -1}, "rapid model_noise_trust must be > 0"),
+    ({"model_noise_fail": float("inf")}, "rapid model_noise_fail must be finite"),
+    ({"model_moves": 8}, "rapid model_moves must be >= 16"),
+    ({"model_refit": 0}, "rapid model_refit must be >= 1"),
+    ({"model_dirty": 0}, "rapid model_dirty must be > 0"),
+    ({"model_sweep": 1.5}, "rapid model_sweep must be a whole number"),
 ])
 def test_bad_rapid_values_are_refused_in_one_line(changes, message):
     with pytest.raises(ConfigError, match=message) as e:
@@ -120,40 +124,60 @@ def test_config_file_key_and_variant_token():
     assert config.rapid == RapidConfig() and config.relearn == RelearnConfig()
 
 
-def test_self_model_fitted_from_moves_predicts_images_and_jacobians():
-    """From 60 commanded poses and their images alone, the model of vmc.beyond.self_model predicts where the
-    cameras see the hand for new poses, and d image / dθ, to the precision of the arithmetic."""
-    learner = Learner(Config(seeds=(0,)))
+@pytest.mark.parametrize("arm", ["arm3", "arm5", "xarm7"])
+def test_self_model_fitted_from_moves_predicts_images_and_jacobians(arm):
+    """From 60 commanded poses and their images alone, the chain of vmc.beyond.chain (fitted from a
+    random chain) predicts where the cameras see the hand for new poses, and d image / dθ, to the
+    precision of the arithmetic: for the 3-joint arm, the redundant 5-joint one and a 7-joint one."""
+    from vmc.beyond import chain
+
+    config = Config(arm=arm, seeds=(0,)) if arm != "xarm7" else gallery_config(arm, seeds=(0,))
+    learner = Learner(config)
     prismatic = np.asarray(learner.world.arm.prismatic)
     rng = np.random.default_rng(1)
-    theta = learner.theta[0][:60] + rng.normal(0, 0.05, (60, 3))
+    L = learner.L
+    theta = learner.theta[0][:60] + rng.normal(0, 0.05, (60, L))
     v = learner.world.move(theta)
     centre, scale = learner.w[0].mean(0), learner.w[0].std(0)
-    F = self_model.n_features(prismatic)
-    gram = np.zeros((1, 2, 3 * F, 3 * F))
-    for j in range(len(theta)):
-        self_model.gram_update(gram, self_model.features(theta[j:j + 1], prismatic), (v[j:j + 1] - centre) / scale,
-                               np.ones(1))
-    z = self_model.fit(gram)
-    test = learner.theta[0] + rng.normal(0, 0.02, (336, 3))
-    phi, dphi = self_model.features(test[None], prismatic, derivatives=True)
-    image, jac = self_model.predict(z, phi, dphi)
-    assert np.abs(image[0] * scale + centre - learner.world.move(test)).max() < 1e-6
-    e = np.eye(3) * 1e-6
-    true = np.stack([(learner.world.move(test + e[i]) - learner.world.move(test - e[i])) / 2e-6 for i in range(3)], -1)
-    assert np.abs(jac[0] * scale[:, None] - true).max() < 1e-4 * np.abs(true).max()
+    seen = (v - centre) / scale
+    fitted, cost = chain.fit_afresh(np.random.default_rng(2), prismatic, theta, seen, starts=3, good=0.02)
+    test = learner.theta[0] + rng.normal(0, 0.02, (learner.N, L))
+    X, dX = chain.forward(fitted.rot, fitted.shift, fitted.tip, prismatic, test, derivatives=True)
+    image, dimage = chain.project(fitted.cams, X, derivatives=True)
+    assert np.abs(image * scale + centre - learner.world.move(test)).max() < 1e-8
+    e = np.eye(L) * 1e-6
+    true = np.stack([(learner.world.move(test + e[i]) - learner.world.move(test - e[i])) / 2e-6 for i in range(L)], -1)
+    jac = (dimage @ dX) * scale[:, None]
+    assert np.abs(jac - true).max() < 1e-5 * np.abs(true).max()
+    assert cost < 1e-20  # the moves' image errors: rounding
 
 
-def test_a_redundant_arm_gets_the_pose_memory_instead_of_a_self_model():
-    """Its moves span a 3-D part of its 5-D joint space: a model fitted to them is free in the rest."""
-    learner = Learner(Config(arm="arm5", rapid=RapidConfig(), seeds=(0,)))
-    learner.step(20)
-    assert not learner.rapid.modelled(learner) and learner.rapid.gram is None
-    assert learner.rapid.replays(learner) == 0 and np.isnan(learner.rapid.targets).all()
-    assert (learner.rapid.weight > 0).any()
-    arm3 = Learner(Config(rapid=RapidConfig(), seeds=(0,)))
-    off = Learner(Config(rapid=RapidConfig(self_model=False), seeds=(0,)))
-    assert arm3.rapid.modelled(arm3) and not off.rapid.modelled(off)
+def test_the_chain_derivatives_are_its_differences():
+    """dX/dθ and the fit's Jacobian (by the chain's and cameras' numbers) against central
+    differences, on a random chain with a sliding joint."""
+    from vmc.beyond import chain
+
+    rng = np.random.default_rng(0)
+    prismatic = np.array([False, True, False, False])
+    c = chain.Chain.random(rng, prismatic)
+    c.cams = rng.standard_normal((2, 3, 4))
+    c.cams[:, 2, 3] = 10.0  # the points in front of both cameras
+    theta, v = rng.normal(size=(7, 4)), rng.normal(size=(7, 4))
+    r, J = c.residuals(theta, v, jacobian=True)
+    eps, numeric = 1e-6, np.empty_like(J)
+    for i in range(J.shape[1]):
+        d = np.zeros(J.shape[1])
+        d[i] = eps
+        plus, minus = c.moved(d), c.moved(-d)
+        plus.cams, minus.cams = c.cams + d[27:].reshape(2, 3, 4), c.cams - d[27:].reshape(2, 3, 4)  # unnormalised
+        numeric[:, i] = (plus.residuals(theta, v) - minus.residuals(theta, v)) / (2 * eps)
+    assert np.abs(J - numeric).max() < 1e-7 * np.abs(J).max()
+    X, dX = chain.forward(c.rot, c.shift, c.tip, prismatic, theta, derivatives=True)
+    step = np.eye(4) * eps
+    numeric = np.stack([(chain.forward(c.rot, c.shift, c.tip, prismatic, theta + step[i])
+                         - chain.forward(c.rot, c.shift, c.tip, prismatic, theta - step[i])) / (2 * eps)
+                        for i in range(4)], -1)
+    assert np.abs(dX - numeric).max() < 1e-7 * np.abs(dX).max()
 
 
 def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
@@ -231,15 +255,3 @@ def test_nanmedian_rows_is_numpys_nanmedian():
             warnings.simplefilter("ignore", RuntimeWarning)
             expected = np.nanmedian(x, axis=1)
         assert np.array_equal(nanmedian_rows(x), expected, equal_nan=True)
-
-
-def test_the_model_fit_in_threads_is_the_fit_in_one(monkeypatch):
-    from vmc.beyond.self_model import fit
-
-    rng = np.random.default_rng(1)
-    g = rng.normal(size=(5, 2, 27, 27))
-    gram = g @ g.transpose(0, 1, 3, 2)  # symmetric, as the Gram matrices are
-    monkeypatch.setenv("VMC_THREADS", "1")
-    one = fit(gram)
-    monkeypatch.setenv("VMC_THREADS", "3")
-    assert np.array_equal(fit(gram), one) and one.shape == (5, 2, 3, 9)

@@ -1,120 +1,48 @@
-"""A self-model fitted from experience: where the cameras see the hand for any command (issue 15).
+"""A self-model fitted from experience: where the cameras see the hand for any command (issues 15, 25).
 
-Every move the learner makes is an exact example (θ_j, v_j) of its camera-space forward map
-v = f(θ). That map has a known *form*, though not known numbers: the hand of a serial chain sits at
-a sum of products of one factor per joint — (1, cos θ_j, sin θ_j) for a joint that turns, (1, θ_j)
-for one that slides — and a pinhole camera divides one linear function of the hand's position by
-another. So, with φ(θ) (F,) the tensor product of those factors, each camera c sees
+Every move the learner makes is an example (θ_j, v_j) of its camera-space forward map v = f(θ).
+The map's form follows from what the learner is — a serial chain of turning or sliding joints,
+seen by two pinhole cameras — and its numbers are fitted from the moves (vmc.beyond.chain: six
+numbers per joint, three for the hand, twelve per camera, about 30 for the 3-joint arm and 46 for
+a 7-joint one). Nothing here uses a segment length, a camera pose or a 3-D position: only the
+commanded angles, the images, and which joints turn or slide (the learner's own commands say).
 
-    (p_c, q_c) = (a_c · φ(θ), b_c · φ(θ)) / (d_c · φ(θ)),
+How it is used (vmc.beyond.rapid): before each gross move enters the fit, the model predicts where
+the cameras will see it. While its median miss over the last 50 moves is below `model_trust` times
+the network's own (|u − v_i|) — or, with image noise, below `model_noise_trust` times the noise it
+measured in its own fit — the network trusts it, and after the book's step 8 the nodes move their
+poses one Gauss-Newton step towards their w_r, θ_r += J⁺ (w_r − f(θ_r)) (at most `model_step`
+rad), and their maps onto the model's inverse Jacobian, A_r += J⁺ (I − J A_r) (J⁺ in the learner's
+camera metric; for a redundant arm this keeps A_r's null-space part). Which nodes: all after a
+refit, else those the step (and the replayed targets) moved by at least `model_dirty` of their way,
+and `model_sweep`'s share of all in turn, so every node is looked at again within that many steps.
 
-and every seen move gives two equations linear in z_c = (a_c, b_c, d_c) (3F,):
-a_c·φ − p_c d_c·φ = 0 and b_c·φ − q_c d_c·φ = 0 (the direct linear transform of camera
-calibration, with the arm's features in place of a point's coordinates). z_c is the eigenvector of
-the smallest eigenvalue of the decaying sum of the equations' outer products, the Gram matrix G_c
-(3F, 3F), which is all the model keeps: a few thousand numbers per camera, whatever the number of
-moves. Nothing here uses a segment length, a camera pose or a 3-D position — only the commanded
-angles, the images, and which joints turn or slide (which the learner's own commands tell it).
+The fit. The last `model_moves` seen moves are kept (commanded angles and images). A model is
+fitted when they have grown by a quarter since the last fit (at least 4 moves), and once they are
+full every `model_refit` moves: Levenberg-Marquardt on their image errors from the last fit's
+numbers, so the fit grows with the data (with image noise, more moves average more of it away).
+The first fit starts from a random chain (vmc.beyond.chain.start, each network from its own
+generator). The fit's mean squared error per image coordinate, over the degrees of freedom left
+(n_free), is the image noise it measures: the trust test and the check below scale with it.
 
-Image coordinates are centred and scaled (`centre`, `scale` per coordinate, from where the
-learner's first targets were seen) before they enter G, for a well-conditioned eigenproblem.
-An arm whose chain angles are not the commands themselves (mimic joints) is outside this form; its
-model simply predicts badly, and the learner, which checks every prediction (vmc.beyond.rapid), ignores it.
-
-Shapes: K networks, L joints, F = 3^(turning joints) · 2^(sliding ones) features.
+A trusted model that misses a move by more than `model_trust` times the network's miss and
+`model_noise_fail` times that noise has seen a change of the arm or a camera: it forgets its moves
+at once and refits from its last numbers on the new ones (from a random chain too if those fit
+badly), before inconsistent moves spoil it. Images are centred and scaled (`centre`, `scale` per
+coordinate, from where the learner's nodes are at its first step) before they enter the fit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.threads import per_network
+from . import chain as _chain
 
-
-def n_features(prismatic: np.ndarray) -> int:
-    """F for joints that slide where `prismatic` (L,) is True and turn elsewhere."""
-    return int(np.prod([2 if p else 3 for p in prismatic]))
-
-
-def _factors(theta: np.ndarray, prismatic: np.ndarray):
-    """Per joint, its factors (..., 3 or 2) and their derivatives by θ_j."""
-    out = []
-    for j, slides in enumerate(prismatic):
-        x = theta[..., j]
-        one, zero = np.ones_like(x), np.zeros_like(x)
-        if slides:
-            out.append((np.stack([one, x], -1), np.stack([zero, one], -1)))
-        else:
-            c, s = np.cos(x), np.sin(x)
-            out.append((np.stack([one, c, s], -1), np.stack([zero, -s, c], -1)))
-    return out
-
-
-def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a[..., :, None] * b[..., None, :]).reshape(a.shape[:-1] + (-1,))
-
-
-def features(theta: np.ndarray, prismatic: np.ndarray, derivatives: bool = False):
-    """φ(θ) (..., F) for θ (..., L); with derivatives, also dφ/dθ (..., L, F)."""
-    factors = _factors(np.asarray(theta, dtype=float), prismatic)
-    phi = factors[0][0]
-    for f, _ in factors[1:]:
-        phi = _outer(phi, f)
-    if not derivatives:
-        return phi
-    rows = []
-    for j in range(len(factors)):
-        d = factors[0][1] if j == 0 else factors[0][0]
-        for i in range(1, len(factors)):
-            d = _outer(d, factors[i][1] if i == j else factors[i][0])
-        rows.append(d)
-    return phi, np.stack(rows, -2)
-
-
-def gram_update(gram: np.ndarray, phi: np.ndarray, v: np.ndarray, weight: np.ndarray) -> None:
-    """Add one move per network to G in place: gram (K, 2, 3F, 3F), phi (K, F), v (K, 4) the
-    normalised images, weight (K,) (0 for a move not to learn from; its v may be NaN)."""
-    K, F = phi.shape
-    v = np.where(weight[:, None] > 0, v, 0.0)
-    pp = phi[:, :, None] * phi[:, None, :] * weight[:, None, None]  # (K, F, F)
-    for c in range(2):
-        p, q = v[:, 2 * c], v[:, 2 * c + 1]
-        g = gram[:, c]
-        g[:, :F, :F] += pp
-        g[:, F:2 * F, F:2 * F] += pp
-        g[:, :F, 2 * F:] -= p[:, None, None] * pp
-        g[:, 2 * F:, :F] -= p[:, None, None] * pp
-        g[:, F:2 * F, 2 * F:] -= q[:, None, None] * pp
-        g[:, 2 * F:, F:2 * F] -= q[:, None, None] * pp
-        g[:, 2 * F:, 2 * F:] += (p * p + q * q)[:, None, None] * pp
-
-
-def fit(gram: np.ndarray) -> np.ndarray:
-    """The model's coefficients z (K, 2, 3, F) from G (K, 2, 3F, 3F): per camera, the rows a, b, d."""
-    K, C, n, _ = gram.shape
-    scale = np.maximum(np.abs(gram).max(axis=(-1, -2), keepdims=True), 1e-300)
-    z = np.empty((K, C, n))
-
-    def run(k: slice) -> None:  # LAPACK releases the GIL: networks in threads (vmc.core.threads)
-        z[k] = np.linalg.eigh(gram[k] / scale[k])[1][..., :, 0]
-
-    per_network(K, K >= 2, run)
-    return z.reshape(K, C, 3, n // 3)
-
-
-def predict(z: np.ndarray, phi: np.ndarray, dphi: np.ndarray | None = None):
-    """Normalised images (K, ..., 4) the model expects for features phi (K, ..., F); with dphi
-    (K, ..., L, F), also the Jacobian d image / dθ (K, ..., 4, L)."""
-    extra = phi.ndim - 2
-    zz = z.reshape(z.shape[:1] + (1,) * extra + z.shape[1:])  # (K, ..., 2, 3, F)
-    lin = np.einsum("...crf,...f->...cr", zz, phi)  # (K, ..., 2, 3)
-    den = lin[..., 2:3]
-    image = (lin[..., :2] / den).reshape(phi.shape[:-1] + (4,))
-    if dphi is None:
-        return image
-    dlin = np.einsum("...crf,...lf->...crl", zz, dphi)  # (K, ..., 2, 3, L)
-    jac = (dlin[..., :2, :] - (lin[..., :2] / den)[..., None] * dlin[..., 2:3, :]) / den[..., None]
-    return image, jac.reshape(phi.shape[:-1] + (4, dphi.shape[-2]))
+_RING = 50  # the last predictions (and gross misses) the trust test looks at
+_CHECKED = 10  # predictions a model makes before it may be trusted
+_BAD_FIT = 0.02  # image error (rms, in image spreads) above which a fit from a random chain is tried again
+_STARTS = 3  # random chains tried per fit while none fits
+_REFIT_ITERATIONS = 10  # Levenberg-Marquardt steps of a refit from the last numbers, at most
 
 
 def inverse(J: np.ndarray, metric: np.ndarray, floor: float = 1e-6) -> np.ndarray:
@@ -132,3 +60,185 @@ def inverse(J: np.ndarray, metric: np.ndarray, floor: float = 1e-6) -> np.ndarra
     G = B @ np.swapaxes(B, -1, -2)  # (..., 4, 4)
     ridge = floor * np.trace(G, axis1=-2, axis2=-1)[..., None, None] / 4
     return np.swapaxes(B, -1, -2) @ np.linalg.solve(G + ridge * np.eye(4), np.eye(4)) * np.swapaxes(root, -1, -2)
+
+
+def first_fit_moves(L: int) -> int:
+    """Moves kept before a first fit: half the numbers the images determine (4 equations a move)."""
+    return max(12, _chain.n_free(L) // 2)
+
+
+class SelfModel:
+    """The self-model's part of `vmc.beyond.rapid.RapidLearning` (a mixin: its state lives on that
+    object, so that a saved map keeps it with the rest).
+
+    State, K networks: rot (K, L, 3, 3), shift (K, L, 3), tip (K, 3), cams (K, 2, 3, 4) the fitted
+    chain and cameras (NaN before the first fit); has_model (K,) fitted to the moves since it last
+    started afresh (its numbers are kept when it does, for the next fit to start from); noise (K,) the image noise the
+    last fit measured (per normalised coordinate; inf while too few moves); moves_theta (K, B, L),
+    moves_v (K, B, 4) a ring of the last B = model_moves seen moves (images normalised) and
+    moves_count (K,) how many entered it since the model last started afresh; next_fit (K,) the
+    count at which it is fitted next; model_errors (K, 50) its last predictions' misses,
+    checked (K,) how many it made since it started afresh, trusted (K,); stale (K,) refitted since
+    the nodes last moved onto it; dirty (K, N) how far each node moved since it last did;
+    model_since (K,) the step it last started afresh; restarts [(network, step)] where a trusted
+    model missed; model_rngs one generator per network (the random first chain).
+    """
+
+    def _init_self_model(self, K: int, N: int, L: int, seeds) -> None:
+        B = self.config.model_moves
+        self.centre = self.scale = None
+        self.rot, self.shift = np.full((K, L, 3, 3), np.nan), np.full((K, L, 3), np.nan)
+        self.tip, self.cams = np.full((K, 3), np.nan), np.full((K, 2, 3, 4), np.nan)
+        self.has_model = np.zeros(K, dtype=bool)
+        self.noise = np.full(K, np.inf)
+        self.moves_theta, self.moves_v = np.zeros((K, B, L)), np.zeros((K, B, 4))
+        self.moves_count = np.zeros(K, dtype=np.int64)
+        self.next_fit = np.full(K, first_fit_moves(L), dtype=np.int64)
+        self.model_errors = np.full((K, _RING), np.nan)
+        self.checked = np.zeros(K, dtype=np.int64)
+        self.trusted = np.zeros(K, dtype=bool)
+        self.stale = np.zeros(K, dtype=bool)
+        self.dirty = np.zeros((K, N))
+        self.model_since = np.zeros(K, dtype=np.int64)
+        self.restarts: list[tuple[int, int]] = []
+        self.model_rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(5,))) for seed in seeds]
+
+    def chain(self, k: int, prismatic) -> _chain.Chain:
+        """Network k's fitted chain and cameras."""
+        return _chain.Chain(self.rot[k], self.shift[k], self.tip[k], self.cams[k], prismatic)
+
+    def _restart(self, k: int, t: int) -> None:
+        """Forget network k's moves and predictions (keeping its numbers as the next fit's start)."""
+        self.moves_count[k], self.next_fit[k] = 0, first_fit_moves(self.rot.shape[1])
+        self.model_errors[k], self.checked[k], self.trusted[k], self.model_since[k] = np.nan, 0, False, t
+        self.has_model[k] = False  # until refitted on moves of the arm as it is now
+
+    # --- before a step: the fits that are due ---------------------------------------------
+
+    def fits_due(self, learner) -> np.ndarray:
+        """(K,) networks whose model is to be fitted before this step."""
+        return (self.moves_count >= self.next_fit) & ~learner.diverged
+
+    def fit_models(self, learner) -> None:
+        """Fit every network's model that is due (per network: its own moves and generator)."""
+        prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
+        c, L = self.config, learner.L
+        for k in np.flatnonzero(self.fits_due(learner)):
+            n = int(min(self.moves_count[k], c.model_moves))
+            theta, v = self.moves_theta[k, :n], self.moves_v[k, :n]
+            best, cost = None, np.inf
+            if np.isfinite(self.rot[k]).all():  # the last numbers: a good start after a change
+                best, cost = _chain.fit(self.chain(k, prismatic), theta, v, _REFIT_ITERATIONS)
+            if not cost <= _BAD_FIT ** 2 * v.size:  # none yet, or it fits badly: from random chains
+                trial, trial_cost = _chain.fit_afresh(self.model_rngs[k], prismatic, theta, v, _STARTS, _BAD_FIT)
+                if trial_cost < cost:
+                    best, cost = trial, trial_cost
+            if best is None or not np.isfinite(cost):
+                self.next_fit[k] = self.moves_count[k] + max(4, n // 4)
+                continue
+            self.rot[k], self.shift[k], self.tip[k], self.cams[k] = best.rot, best.shift, best.tip, best.cams
+            free = 4 * n - _chain.n_free(L)
+            self.noise[k] = np.sqrt(cost / free) if free > 0 else np.inf
+            self.has_model[k], self.stale[k] = True, True
+            grown = max(4, n // 4) if n < c.model_moves else c.model_refit
+            self.next_fit[k] = self.moves_count[k] + grown
+
+    # --- after a step: check, remember, trust, use -----------------------------------------
+
+    def _normalised(self, v: np.ndarray) -> np.ndarray:
+        return (v - self.centre) / self.scale
+
+    def _noise_norm(self, metric: np.ndarray) -> np.ndarray:
+        """(K,) the measured image noise as a miss in the learner's metric (RMS over 4 coordinates)."""
+        return self.noise * np.sqrt((metric * self.scale * self.scale).sum(-1))
+
+    def model_after_step(self, learner, move, fired: np.ndarray, moved: np.ndarray) -> None:
+        """This step's part of the self-model (see the module docstring); moved (K, N) the weights by
+        which this step's updates moved each node (steps 6 and 8 and the replays)."""
+        c, t, m = self.config, learner.t, learner.metric
+        prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
+        if self.centre is None:
+            self.centre, self.scale = learner.w.mean(1), learner.w.std(1) + 1e-12
+        # At an alarm of fast re-learning, start afresh — unless the model noticed the change itself
+        # and did so within the last 50 steps (it notices at the first move; the alarm comes ~10 later).
+        for k in np.flatnonzero(fired & (t - self.model_since >= _RING)):
+            self._restart(k, t)
+        active = ~learner.diverged
+        typical = self._typical_miss()
+        noise = self._noise_norm(m)
+        check = self.has_model & active
+        if check.any():
+            with np.errstate(all="ignore"):
+                predicted = _chain.project(self.cams, _chain.forward(self.rot, self.shift, self.tip, prismatic,
+                                                                     move.theta_gross))
+                err = (predicted - self._normalised(move.v_gross)) * self.scale
+                now = np.where(check, np.sqrt(np.einsum("ki,ki,ki->k", err, err, m)), np.nan)
+            self.model_errors[:, t % _RING] = np.where(check, now, self.model_errors[:, t % _RING])
+            self.checked += check & np.isfinite(now)
+            # A trusted model that misses this move by more than it may: the arm or a camera changed.
+            with np.errstate(invalid="ignore"):
+                failed = self.trusted & (now > np.maximum(c.model_trust * typical, c.model_noise_fail * noise))
+            for k in np.flatnonzero(failed):
+                self._restart(k, t)
+                self.restarts.append((int(k), int(t)))
+        self._remember_moves(move, active)
+        error = nanmedian_rows(self.model_errors)
+        with np.errstate(invalid="ignore"):
+            self.trusted = (self.has_model & active & (self.checked >= _CHECKED)
+                            & (error < np.maximum(c.model_trust * typical, c.model_noise_trust * noise)))
+        self.dirty += moved
+        if self.trusted.any():
+            self._project(learner, prismatic)
+
+    def _remember_moves(self, move, active) -> None:
+        B = self.config.model_moves
+        k = np.arange(len(active))
+        for v, theta in ((move.v_gross, move.theta_gross), (move.v_final, move.theta_final)):
+            seen = np.isfinite(v).all(-1) & np.isfinite(theta).all(-1) & active  # an unseen move teaches nothing
+            slot = self.moves_count % B
+            self.moves_theta[k, slot] = np.where(seen[:, None], theta, self.moves_theta[k, slot])
+            self.moves_v[k, slot] = np.where(seen[:, None], self._normalised(v), self.moves_v[k, slot])
+            self.moves_count += seen
+
+    def projected_nodes(self, t: int) -> np.ndarray:
+        """(K, N) the nodes that move onto the trusted models this step (and their dirt is cleared)."""
+        K, N = self.dirty.shape
+        block = -(-N // self.config.model_sweep)  # every node in turn within model_sweep steps
+        turn = np.zeros(N, dtype=bool)
+        turn[(t * block + np.arange(block)) % N] = True
+        nodes = self.trusted[:, None] & (self.stale[:, None] | (self.dirty >= self.config.model_dirty) | turn)
+        self.stale &= ~self.trusted
+        self.dirty[nodes] = 0.0
+        return nodes
+
+    def _project(self, learner, prismatic) -> None:
+        """Where trusted, move the chosen nodes' θ_r one Gauss-Newton step towards w_r and A_r onto
+        the model's inverse Jacobian."""
+        c, m = self.config, learner.metric
+        nodes = self.projected_nodes(learner.t)
+        k = np.flatnonzero(nodes.any(1))
+        theta, A, w = learner.theta[k], learner.A[k], learner.w[k]
+        with np.errstate(all="ignore"):
+            X, dX = _chain.forward(self.rot[k, None], self.shift[k, None], self.tip[k, None], prismatic, theta,
+                                   derivatives=True)
+            image, dimage = _chain.project(self.cams[k, None], X, derivatives=True)
+            J = (dimage @ dX) * self.scale[k][:, None, :, None]  # d v / dθ (k, N, 4, L) in image units
+            f = image * self.scale[k][:, None, :] + self.centre[k][:, None, :]
+            Jp = inverse(J, m[k][:, None, :])  # (k, N, L, 4), in the camera metric
+            d_theta = (Jp @ (w - f)[..., None])[..., 0]
+            size = np.sqrt((d_theta * d_theta).sum(-1, keepdims=True))
+            d_theta *= np.minimum(1.0, c.model_step / np.maximum(size, 1e-300))
+            d_A = Jp @ (np.eye(4) - J @ A)
+        ok = np.isfinite(d_theta).all(-1) & np.isfinite(d_A).all(axis=(-1, -2)) & nodes[k]
+        learner.theta[k] += np.where(ok[..., None], d_theta, 0.0)
+        learner.A[k] += np.where(ok[..., None, None], d_A, 0.0)
+
+
+def nanmedian_rows(x: np.ndarray) -> np.ndarray:
+    """np.nanmedian(x, axis=1) of a (K, M) array, the same numbers 9 times faster for these small
+    arrays (NumPy goes through masked arrays); NaN for a row without a number."""
+    s = np.sort(x, axis=1)  # NaN last
+    n = (~np.isnan(x)).sum(1)
+    rows = np.arange(len(x))
+    low, high = s[rows, np.maximum((n - 1) // 2, 0)], s[rows, n // 2]
+    return np.where(n > 0, np.where(n % 2 == 1, low, (low + high) / 2), np.nan)

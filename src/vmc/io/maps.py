@@ -63,6 +63,12 @@ _NOT_STATE = {"config", "world", "last", "train_rngs", "eval_rngs", "coords", "_
 # (The catch-up ring of fast re-learning: the last steps before an alarm, empty in an older map;
 # rapid learning's self-model and replayed targets, which a map saved before them starts afresh.)
 _LATER_STATE = ("relearn.past_", "rapid.")
+# State and configuration fields of earlier versions that this one no longer has. A map with the
+# tensor-form self-model of rapid learning (issue 15; replaced by the chain of issue 25) loads with
+# its rapid state started afresh (what the moves showed is re-learnt in a few dozen steps).
+_OBSOLETE_STATE = ("rapid.gram", "rapid.model", "rapid.replay_rng")
+_DROPPED_FIELDS = {"vmc.beyond.rapid:RapidConfig": ("model_decay", "model_max_features", "model_every",
+                                                    "model_fast_steps")}
 _ARM_ARRAYS = ("origins", "axes", "prismatic", "tip", "lower", "upper")
 _MAX_NAME = 128
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._ -]*$")
@@ -380,7 +386,8 @@ def decode(data):
             cls = None
         if cls is None or not dataclasses.is_dataclass(cls):
             raise ValueError(f"type {data['__dataclass__']!r} does not exist in this vmc")
-        return cls(**{k: decode(v) for k, v in data["fields"].items()})
+        dropped = _DROPPED_FIELDS.get(f"{module}:{name}", ())
+        return cls(**{k: decode(v) for k, v in data["fields"].items() if k not in dropped})
     raise ValueError(f"unexpected value {sorted(data)[:3]}")
 
 
@@ -712,6 +719,9 @@ def load_learner(path: str | os.PathLike, data: bytes | None = None, *, allow_no
         saved_arm[name] = saved
     arm = dataclasses.replace(arm, **saved_arm)
     state = {name[len("state/"):]: value for name, value in arrays.items() if name.startswith("state/")}
+    if any(name in state or name in values for name in _OBSOLETE_STATE):
+        state = {n: v for n, v in state.items() if not n.startswith("rapid.")}
+        values = {n: v for n, v in values.items() if not n.startswith("rapid.")}
     t = header["t"]
     if not isinstance(t, int) or isinstance(t, bool) or t < 0:
         raise MapFileError(f"{path} is corrupted (step count {t!r})")
@@ -795,8 +805,8 @@ def _one_network(state: dict, values: dict, fresh_arrays: dict, fresh_values: di
     """The saved state of network k alone, shaped like a fresh one-network learner's.
 
     Arrays with the network axis first (K, ...) are cut to (1, ...); lists with one entry per
-    network (e.g. generators of a helper) to [entry k]; a list of alarms (network, step) keeps
-    network k's, renumbered 0; a helper's network count becomes 1.
+    network (e.g. generators of a helper) to [entry k]; a list of alarms, restarts or cleared
+    memories (network, step) keeps network k's, renumbered 0; a helper's network count becomes 1.
     """
     state = dict(state)
     for name, value in state.items():
@@ -806,7 +816,7 @@ def _one_network(state: dict, values: dict, fresh_arrays: dict, fresh_values: di
     values = dict(values)
     for name, value in values.items():
         fresh = fresh_values.get(name)
-        if name.endswith(".alarms") and isinstance(value, list):
+        if name.endswith((".alarms", ".restarts", ".cleared")) and isinstance(value, list):  # (network, step)
             values[name] = [(0, step) for j, step in value if j == k]
         elif name.endswith(".K") and value == K:
             values[name] = 1

@@ -22,7 +22,7 @@ from .guards import guard, guarded_dv2, trust_region
 from .initial import initial_state
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from ..beyond.neural_gas import NeuralGas
-from ..beyond.rapid import PoseMemory
+from ..beyond.rapid import RapidLearning
 from ..beyond.relearn import ReLearner
 from ..core.threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
@@ -164,11 +164,11 @@ class Learner:
                 np.zeros((self.K, self.N, self.L, 4))
         # Redundant arm (L > 3): the learned null-space corrections of vmc.model.redundant, if enabled.
         self.redundancy = None
-        # Rapid learning (vmc.beyond.rapid): shorter schedules and the pose memory, if configured.
+        # Rapid learning (vmc.beyond.rapid): a head start, replays and a self-model, if configured.
         self.rapid = None
         if config.rapid is not None:
             self.config = config.replace(schedules=config.rapid.schedules(config.schedules))
-            self.rapid = PoseMemory(config.rapid, self.K, self.N, self.L)
+            self.rapid = RapidLearning(config.rapid, self.K, self.N, self.L, config.seeds)
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.
         self.gas = NeuralGas(config.gas, self.N, self.config.schedules.eps.t_max) if config.input_map == "gas" else None
         self.relearn = ReLearner(config.relearn, self.K, self.L) if config.relearn is not None else None
@@ -248,6 +248,8 @@ class Learner:
 
     def _step(self, x: np.ndarray | None = None) -> None:
         k, m, world = self._k, self.metric, self.world  # m: the camera-space metric M (K, 4)
+        if self.rapid is not None:
+            self.rapid.before_step(self)  # beyond the book (vmc.beyond.rapid): the self-model's fits due
         # 1. A random target in the work space (per network, from its own generator).
         if x is None:
             x = self.config.workspace.sample_each(self.train_rngs)
@@ -296,8 +298,9 @@ class Learner:
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
         if self.rapid is not None:
-            # Beyond the book (vmc.beyond.rapid): every node's θ_r learns from the moves seen near it.
-            self.rapid.after_step(self, move)
+            # Beyond the book (vmc.beyond.rapid): replayed targets, and every node's θ_r and A_r onto
+            # the self-model (h + h_θ: how far steps 6 and 8 moved each node).
+            self.rapid.after_step(self, move, h + h_theta)
         self.t += 1
         self.last = move
 
