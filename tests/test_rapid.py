@@ -53,7 +53,8 @@ def test_rapid_schedules_are_idempotent_and_the_default_stays_the_book():
     ({"model_noise_trust": -1}, "rapid model_noise_trust must be > 0"),
     ({"model_noise_fail": float("inf")}, "rapid model_noise_fail must be finite"),
     ({"model_moves": 8}, "rapid model_moves must be >= 16"),
-    ({"model_refit": 0}, "rapid model_refit must be >= 1"),
+    ({"model_growth": 0}, "rapid model_growth must be > 0"),
+    ({"model_drift": -0.1}, "rapid model_drift must be > 0"),
     ({"model_dirty": 0}, "rapid model_dirty must be > 0"),
     ({"model_sweep": 1.5}, "rapid model_sweep must be a whole number"),
 ])

@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import numpy as np
 
-# Levenberg-Marquardt: the damping's start, floor and ceiling, and the rate a fit counts as converged.
-_DAMPING, _DAMPING_MIN, _DAMPING_MAX, _CONVERGED = 1e-3, 1e-12, 1e10, 1e-10
+# Levenberg-Marquardt: the damping's start and floor; a fit ends when a step gains less than
+# _CONVERGED of the cost, when _REJECTED trial steps in a row fail to lower it, or when the rms image
+# error is down to _FLOOR (the arithmetic's: nothing left to fit).
+_DAMPING, _DAMPING_MIN, _CONVERGED, _REJECTED, _FLOOR = 1e-3, 1e-12, 1e-8, 8, 1e-13
 
 
 def n_params(L: int) -> int:
@@ -194,20 +196,26 @@ def _affine(chain: Chain, theta, v, jacobian: bool):
         return r, None, C
     Q = np.linalg.qr(D)[0]
     dD = np.einsum("mip,ic->mcp", dX, C[:3])  # (M, 4, p): d(D C)/d chain
-    dD -= np.einsum("ma,na,ncp->mcp", Q, Q, dD)  # the part the cameras cannot follow
+    flat = dD.reshape(len(X), -1)
+    flat -= Q @ (Q.T @ flat)  # the part the cameras cannot follow
     return r, dD.reshape(-1, dD.shape[-1]), C
 
 
 def _levenberg_marquardt(chain: Chain, cost_of, iterations: int, cameras: bool):
     """Up to `iterations` damped Gauss-Newton steps of chain; cost_of(chain, jacobian) -> (errors,
     their Jacobian or None, extra). Returns (chain, cost, extra)."""
-    r, J, extra = cost_of(chain, True)
+    r, J, extra = cost_of(chain, False)
     cost = float(r @ r)
+    if cost <= _FLOOR ** 2 * len(r) or not iterations:  # nothing to fit (its derivatives not needed)
+        return chain, cost, extra
+    r, J, extra = cost_of(chain, True)
     damping = _DAMPING
     for _ in range(iterations):
+        if cost <= _FLOOR ** 2 * len(r):
+            break
         H, g = J.T @ J, J.T @ r
         scale = np.diag(H) + 1e-9 * np.trace(H) / len(H) + 1e-300  # the gauge's directions damped too
-        while damping <= _DAMPING_MAX:
+        for _ in range(_REJECTED):
             try:
                 step = -np.linalg.solve(H + damping * np.diag(scale), g)
             except np.linalg.LinAlgError:

@@ -98,9 +98,11 @@ class RapidConfig:
     times the network's, or below model_noise_trust times the image noise its fit measured;
     model_noise_fail: a trusted model that misses one move by more than model_trust times the
     network's miss and this times the noise starts afresh; model_step: its largest pose step
-    (rad); model_moves: the moves it is fitted to (the last seen); model_refit: moves between fits
-    once those are full; model_dirty: a node moved by this much of its way since it last moved onto
-    the model does so again at once; model_sweep: every node does within this many steps. replay:
+    (rad); model_moves: the moves it is fitted to (the last seen); model_growth: it is refitted when
+    the moves seen since it started have grown by this fraction; model_dirty: a node that step 8
+    moved by this much of its way, or model_drift: whose w_r moved by this many typical gross
+    misses, since it last moved onto the model does so again at once; model_sweep: every node does
+    within this many steps. replay:
     targets replayed through step 6 per step (0: none; None: 16 where there is a self-model, else
     none), from the last replay_buffer seen.
     """
@@ -121,8 +123,9 @@ class RapidConfig:
     model_noise_fail: float = 8.0
     model_step: float = 0.2
     model_moves: int = 600
-    model_refit: int = 1000
+    model_growth: float = 0.25
     model_dirty: float = 1e-3
+    model_drift: float = 0.3
     model_sweep: int = 50
     replay: int | None = None
     replay_buffer: int = 1000
@@ -136,7 +139,8 @@ class RapidConfig:
                   "spacing_every": dict(minimum=1, integer=True), "model_trust": dict(positive=True),
                   "model_noise_trust": dict(positive=True), "model_noise_fail": dict(positive=True),
                   "model_step": dict(positive=True), "model_moves": dict(minimum=16, integer=True),
-                  "model_refit": dict(minimum=1, integer=True), "model_dirty": dict(positive=True),
+                  "model_growth": dict(positive=True), "model_dirty": dict(positive=True),
+                  "model_drift": dict(positive=True),
                   "model_sweep": dict(minimum=1, integer=True), "replay": dict(minimum=0, integer=True),
                   "replay_buffer": dict(minimum=1, integer=True)}
         optional = {"input_knee", "output_knee", "miss_radius", "replay"}
@@ -181,16 +185,19 @@ class RapidLearning(SelfModel, PoseMemory):
         self._init_memory(K, N, L)
         self._init_self_model(K, N, L, seeds)
 
-    def before_step(self, learner) -> None:
-        """Called by the learner before each step: fit the self-models that are due."""
-        if self.modelled(learner) and self.fits_due(learner).any():
-            self.fit_models(learner)
+    def before_step(self, learner, networks=slice(None)) -> None:
+        """Called by the learner before each step (of some networks): fit the self-models that are due."""
+        if self.modelled(learner):
+            self.normalise_images(learner)
+            if self.fits_due(learner, networks).any():
+                self.fit_models(learner, networks)
+            self.w_before = learner.w.copy()  # how far the step moves each w_r (the nodes due)
 
     def after_step(self, learner, move, moved: np.ndarray | None = None) -> None:
         """Called by the learner after step 8 (and fast re-learning), with moved (K, N) the weights
-        by which steps 6 and 8 moved each node (None: none): remember this step's target and moves, replay
-        targets, then (with the self-model) check, fit and use it, or pull the poses towards the
-        memory's. Changes learner.w, theta and A in place."""
+        by which step 8 moved each node's θ_r and A_r (None: none): remember this step's target and
+        moves, replay targets, then (with the self-model) check and use it, or pull the poses
+        towards the memory's. Changes learner.w, theta and A in place."""
         c = self.config
         m, t = learner.metric, learner.t
         miss = move.u - move.v_gross
@@ -198,18 +205,16 @@ class RapidLearning(SelfModel, PoseMemory):
         fired = np.zeros(len(m), dtype=bool)
         if learner.relearn is not None:
             fired = learner.relearn.since == t  # an alarm this step: the old moves are out of date
-        moved = np.zeros(learner.w.shape[:2]) if moved is None else np.array(moved, dtype=float)
         if self.replays(learner):
-            self._replay(learner, move, fired, moved)
+            self._replay(learner, move, fired)
         if c.memory or (c.memory is None and not self.modelled(learner)):
             self._remember(learner, move, fired)
         if self.modelled(learner):
             self.model_after_step(learner, move, fired, moved)
 
-    def _replay(self, learner, move, fired, moved) -> None:
+    def _replay(self, learner, move, fired) -> None:
         """The input map's step 6 again for `replay` remembered target images (drawn from the last
-        `replay_buffer` seen), at this step's ε h_rs: the map unfolds as if it had seen more targets.
-        Adds each replay's weights to moved (K, N)."""
+        `replay_buffer` seen), at this step's ε h_rs: the map unfolds as if it had seen more targets."""
         c, t = self.config, learner.t
         B = c.replay_buffer
         self.targets[:, t % B] = move.u
@@ -236,7 +241,6 @@ class RapidLearning(SelfModel, PoseMemory):
             h, _ = learner._neighbourhoods(dist2.argmin(-1), dist2)
             h *= seen[:, None]
             learner.w += h[..., None] * diff
-            moved += h
 
     def replays(self, learner) -> int:
         """Targets replayed per step: `replay`, or (None) 16 where there is a self-model and none
@@ -245,6 +249,11 @@ class RapidLearning(SelfModel, PoseMemory):
         after 1000 against 0.0035)."""
         c = self.config
         return c.replay if c.replay is not None else (16 if self.modelled(learner) else 0)
+
+    def compiled(self, learner) -> bool:
+        """Whether vmc.model.kernel takes this part of the step too: with the self-model and without
+        the pose memory."""
+        return self.modelled(learner) and not self.config.memory
 
     def modelled(self, learner) -> bool:
         """Whether this learner's arm gets a self-model (the option on: any serial chain)."""

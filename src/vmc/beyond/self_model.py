@@ -14,13 +14,18 @@ measured in its own fit — the network trusts it, and after the book's step 8 t
 poses one Gauss-Newton step towards their w_r, θ_r += J⁺ (w_r − f(θ_r)) (at most `model_step`
 rad), and their maps onto the model's inverse Jacobian, A_r += J⁺ (I − J A_r) (J⁺ in the learner's
 camera metric; for a redundant arm this keeps A_r's null-space part). Which nodes: all after a
-refit, else those the step (and the replayed targets) moved by at least `model_dirty` of their way,
-and `model_sweep`'s share of all in turn, so every node is looked at again within that many steps.
+refit; else those whose pose and map the book's step 8 moved by at least `model_dirty` of their way
+towards the winner's estimates, or whose w_r the input map (and the replayed targets) moved by
+`model_drift` of the network's typical gross miss, since they last moved onto the model; and
+`model_sweep`'s share of all in turn, so that every node does again within that many steps. (Moving
+every node every step costs 60 µs a step for 336 nodes; these are some 10-20 a step after the first
+hundred.)
 
 The fit. The last `model_moves` seen moves are kept (commanded angles and images). A model is
-fitted when they have grown by a quarter since the last fit (at least 4 moves), and once they are
-full every `model_refit` moves: Levenberg-Marquardt on their image errors from the last fit's
-numbers, so the fit grows with the data (with image noise, more moves average more of it away).
+fitted when the moves seen since it started have grown by `model_growth` (a quarter; at least 4
+moves) since its last fit: Levenberg-Marquardt on their image errors from the last fit's numbers,
+so the fit grows with the data (with image noise, more moves average more of it away), ever more
+rarely (some 20 fits in 10 000 steps).
 The first fit starts from a random chain (vmc.beyond.chain.start, each network from its own
 generator). The fit's mean squared error per image coordinate, over the degrees of freedom left
 (n_free), is the image noise it measures: the trust test and the check below scale with it.
@@ -73,13 +78,16 @@ class SelfModel:
 
     State, K networks: rot (K, L, 3, 3), shift (K, L, 3), tip (K, 3), cams (K, 2, 3, 4) the fitted
     chain and cameras (NaN before the first fit); has_model (K,) fitted to the moves since it last
-    started afresh (its numbers are kept when it does, for the next fit to start from); noise (K,) the image noise the
-    last fit measured (per normalised coordinate; inf while too few moves); moves_theta (K, B, L),
+    started afresh (its numbers are kept when it does, for the next fit to start from); noise (K,)
+    the image noise the last fit measured (per normalised coordinate; 0 until measured);
+    moves_theta (K, B, L),
     moves_v (K, B, 4) a ring of the last B = model_moves seen moves (images normalised) and
     moves_count (K,) how many entered it since the model last started afresh; next_fit (K,) the
     count at which it is fitted next; model_errors (K, 50) its last predictions' misses,
     checked (K,) how many it made since it started afresh, trusted (K,); stale (K,) refitted since
-    the nodes last moved onto it; dirty (K, N) how far each node moved since it last did;
+    the nodes last moved onto it; dirty (K, N) the weights of step 8 on each node since it last did,
+    drift (K, N) how far its w_r moved since (in the learner's metric); w_before (K, N, 4) or None
+    the nodes' w_r at the start of this step;
     model_since (K,) the step it last started afresh; restarts [(network, step)] where a trusted
     model missed; model_rngs one generator per network (the random first chain).
     """
@@ -90,7 +98,7 @@ class SelfModel:
         self.rot, self.shift = np.full((K, L, 3, 3), np.nan), np.full((K, L, 3), np.nan)
         self.tip, self.cams = np.full((K, 3), np.nan), np.full((K, 2, 3, 4), np.nan)
         self.has_model = np.zeros(K, dtype=bool)
-        self.noise = np.full(K, np.inf)
+        self.noise = np.zeros(K)
         self.moves_theta, self.moves_v = np.zeros((K, B, L)), np.zeros((K, B, 4))
         self.moves_count = np.zeros(K, dtype=np.int64)
         self.next_fit = np.full(K, first_fit_moves(L), dtype=np.int64)
@@ -98,7 +106,8 @@ class SelfModel:
         self.checked = np.zeros(K, dtype=np.int64)
         self.trusted = np.zeros(K, dtype=bool)
         self.stale = np.zeros(K, dtype=bool)
-        self.dirty = np.zeros((K, N))
+        self.dirty, self.drift = np.zeros((K, N)), np.zeros((K, N))
+        self.w_before = None
         self.model_since = np.zeros(K, dtype=np.int64)
         self.restarts: list[tuple[int, int]] = []
         self.model_rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(5,))) for seed in seeds]
@@ -115,15 +124,18 @@ class SelfModel:
 
     # --- before a step: the fits that are due ---------------------------------------------
 
-    def fits_due(self, learner) -> np.ndarray:
-        """(K,) networks whose model is to be fitted before this step."""
-        return (self.moves_count >= self.next_fit) & ~learner.diverged
+    def fits_due(self, learner, networks=slice(None)) -> np.ndarray:
+        """(K,) networks whose model is to be fitted before this step (of `networks`: False elsewhere)."""
+        due = np.zeros(len(self.next_fit), dtype=bool)
+        due[networks] = (self.moves_count[networks] >= self.next_fit[networks]) & ~learner.diverged[networks]
+        return due
 
-    def fit_models(self, learner) -> None:
-        """Fit every network's model that is due (per network: its own moves and generator)."""
+    def fit_models(self, learner, networks=slice(None)) -> None:
+        """Fit every network's model that is due (of `networks`; each from its own moves and
+        generator, and writing only its own rows: networks may be fitted in threads)."""
         prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
         c, L = self.config, learner.L
-        for k in np.flatnonzero(self.fits_due(learner)):
+        for k in np.flatnonzero(self.fits_due(learner, networks)):
             n = int(min(self.moves_count[k], c.model_moves))
             theta, v = self.moves_theta[k, :n], self.moves_v[k, :n]
             best, cost = None, np.inf
@@ -134,16 +146,21 @@ class SelfModel:
                 if trial_cost < cost:
                     best, cost = trial, trial_cost
             if best is None or not np.isfinite(cost):
-                self.next_fit[k] = self.moves_count[k] + max(4, n // 4)
+                self.next_fit[k] = self.moves_count[k] + max(4, int(c.model_growth * self.moves_count[k]))
                 continue
             self.rot[k], self.shift[k], self.tip[k], self.cams[k] = best.rot, best.shift, best.tip, best.cams
             free = 4 * n - _chain.n_free(L)
-            self.noise[k] = np.sqrt(cost / free) if free > 0 else np.inf
+            self.noise[k] = np.sqrt(cost / free) if free > 0 else 0.0  # (first_fit_moves: free > 0)
             self.has_model[k], self.stale[k] = True, True
-            grown = max(4, n // 4) if n < c.model_moves else c.model_refit
-            self.next_fit[k] = self.moves_count[k] + grown
+            self.next_fit[k] = self.moves_count[k] + max(4, int(c.model_growth * self.moves_count[k]))
 
     # --- after a step: check, remember, trust, use -----------------------------------------
+
+    def normalise_images(self, learner) -> None:
+        """Fix the images' centre and scale (per coordinate) from where the nodes are, once: at the
+        first step, before it."""
+        if self.centre is None:
+            self.centre, self.scale = learner.w.mean(1), learner.w.std(1) + 1e-12
 
     def _normalised(self, v: np.ndarray) -> np.ndarray:
         return (v - self.centre) / self.scale
@@ -152,13 +169,12 @@ class SelfModel:
         """(K,) the measured image noise as a miss in the learner's metric (RMS over 4 coordinates)."""
         return self.noise * np.sqrt((metric * self.scale * self.scale).sum(-1))
 
-    def model_after_step(self, learner, move, fired: np.ndarray, moved: np.ndarray) -> None:
-        """This step's part of the self-model (see the module docstring); moved (K, N) the weights by
-        which this step's updates moved each node (steps 6 and 8 and the replays)."""
+    def model_after_step(self, learner, move, fired: np.ndarray, moved: np.ndarray | None) -> None:
+        """This step's part of the self-model (see the module docstring); moved (K, N) the weights of
+        step 8's updates of θ_r and A_r (None: none)."""
         c, t, m = self.config, learner.t, learner.metric
         prismatic = np.asarray(learner.world.arm.prismatic, dtype=bool)
-        if self.centre is None:
-            self.centre, self.scale = learner.w.mean(1), learner.w.std(1) + 1e-12
+        self.normalise_images(learner)
         # At an alarm of fast re-learning, start afresh — unless the model noticed the change itself
         # and did so within the last 50 steps (it notices at the first move; the alarm comes ~10 later).
         for k in np.flatnonzero(fired & (t - self.model_since >= _RING)):
@@ -186,9 +202,14 @@ class SelfModel:
         with np.errstate(invalid="ignore"):
             self.trusted = (self.has_model & active & (self.checked >= _CHECKED)
                             & (error < np.maximum(c.model_trust * typical, c.model_noise_trust * noise)))
-        self.dirty += moved
+        if moved is not None:
+            self.dirty += moved
+        if self.w_before is not None:
+            shift = learner.w - self.w_before
+            self.drift += np.sqrt(np.einsum("kni,kni,ki->kn", shift, shift, m))
+            self.w_before = None
         if self.trusted.any():
-            self._project(learner, prismatic)
+            self._project(learner, prismatic, typical)
 
     def _remember_moves(self, move, active) -> None:
         B = self.config.model_moves
@@ -200,22 +221,26 @@ class SelfModel:
             self.moves_v[k, slot] = np.where(seen[:, None], self._normalised(v), self.moves_v[k, slot])
             self.moves_count += seen
 
-    def projected_nodes(self, t: int) -> np.ndarray:
-        """(K, N) the nodes that move onto the trusted models this step (and their dirt is cleared)."""
+    def projected_nodes(self, t: int, typical: np.ndarray) -> np.ndarray:
+        """(K, N) the nodes that move onto the trusted models this step (their dirt and drift cleared);
+        typical (K,) the networks' median gross miss."""
+        c = self.config
         K, N = self.dirty.shape
-        block = -(-N // self.config.model_sweep)  # every node in turn within model_sweep steps
+        block = -(-N // c.model_sweep)  # every node in turn within model_sweep steps
         turn = np.zeros(N, dtype=bool)
         turn[(t * block + np.arange(block)) % N] = True
-        nodes = self.trusted[:, None] & (self.stale[:, None] | (self.dirty >= self.config.model_dirty) | turn)
+        with np.errstate(invalid="ignore"):
+            moved = (self.dirty >= c.model_dirty) | (self.drift >= c.model_drift * typical[:, None])
+        nodes = self.trusted[:, None] & (self.stale[:, None] | moved | turn)
         self.stale &= ~self.trusted
-        self.dirty[nodes] = 0.0
+        self.dirty[nodes], self.drift[nodes] = 0.0, 0.0
         return nodes
 
-    def _project(self, learner, prismatic) -> None:
+    def _project(self, learner, prismatic, typical) -> None:
         """Where trusted, move the chosen nodes' θ_r one Gauss-Newton step towards w_r and A_r onto
         the model's inverse Jacobian."""
         c, m = self.config, learner.metric
-        nodes = self.projected_nodes(learner.t)
+        nodes = self.projected_nodes(learner.t, typical)
         k = np.flatnonzero(nodes.any(1))
         theta, A, w = learner.theta[k], learner.A[k], learner.w[k]
         with np.errstate(all="ignore"):

@@ -37,6 +37,7 @@ import numpy as np
 from ..core.threads import per_network as _per_network
 from .guards import A_LIMIT as _A_LIMIT, THETA_LIMIT as _THETA_LIMIT  # the NumPy rule's bounds (globals: compiled in)
 from .lattice import squared_lattice_distances
+from ..beyond.rapid_kernel import model_step as _model_step, state_of as _rapid_state
 
 # error_model="numpy": IEEE division (inf, NaN) as in NumPy, no Python exception checks (smaller, faster code).
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -384,12 +385,19 @@ def _neighbourhood_row(schedules, t, row):
     """row (2, D) <- ε h and ε' h' of step t at squared lattice distance d = 0 .. D - 1, as
     `Learner._neighbourhoods` computes them: exp(d · (-1 / 2σ²)) · ε, or (d = 0) · ε where σ = 0;
     0 where below _NEGLIGIBLE. The schedules x(t) = x_i (x_f / x_i)^(min(t, t_max) / t_max) of
-    vmc.model.config.Schedule (schedules (4, 3): initial, final, t_max of ε, ε', σ, σ')."""
+    vmc.core.schedules.Schedule, or with rapid learning's head start (vmc.beyond.rapid.KneeSchedule)
+    the progress max(t / t_max, p_k min(t / t_k, 1)) (held at 1) in place of min(t, t_max) / t_max
+    (schedules (4, 5): initial, final, t_max, t_k, p_k of ε, ε', σ, σ'; p_k = 0 for a Schedule)."""
     size = row.shape[1]
     value = np.empty(4)
     for q in range(4):
         initial, final, t_max = schedules[q, 0], schedules[q, 1], schedules[q, 2]
-        value[q] = 0.0 if initial == 0 else initial * (final / initial) ** (min(t, t_max) / t_max)
+        knee_t, knee_progress = schedules[q, 3], schedules[q, 4]
+        if knee_progress == 0:
+            progress = min(t, t_max) / t_max
+        else:
+            progress = min(max(t / t_max, knee_progress * min(t / knee_t, 1.0)), 1.0)
+        value[q] = 0.0 if initial == 0 else initial * (final / initial) ** progress
     for which in range(2):
         eps, sigma = value[which], value[which + 2]
         if sigma > 0:
@@ -448,42 +456,143 @@ def _step_scratch(L, d2_size):
             np.empty(L), np.empty(3), np.empty((L, 4)))
 
 
+# --- rapid learning (vmc.beyond.rapid): the replayed targets and the self-model's step ---------------
+
+
+@_jit
+def _nearest(w, metric, u, d):
+    """`_winner` in two passes: the distances d (N,) first (vector instructions), then their first
+    minimum (the first NaN if any)."""
+    N = w.shape[0]
+    m0, m1, m2, m3 = metric[0], metric[1], metric[2], metric[3]
+    u0, u1, u2, u3 = u[0], u[1], u[2], u[3]
+    for r in range(N):
+        e0, e1, e2, e3 = u0 - w[r, 0], u1 - w[r, 1], u2 - w[r, 2], u3 - w[r, 3]
+        d[r] = e0 * e0 * m0 + e1 * e1 * m1 + e2 * e2 * m2 + e3 * e3 * m3
+    best, s = np.inf, 0
+    for r in range(N):
+        x = d[r]
+        if x != x:
+            return r
+        if x < best or r == 0:
+            best, s = x, r
+    return s
+
+
+@_jit
+def _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws, d):
+    """vmc.beyond.rapid.RapidLearning._replay for network k: this step's target into the ring
+    targets (K, B, 4), then step 6 again for up to len(draws) remembered targets, draws (R,) the
+    network's uniform numbers for this step. order, order_d2: `_lattice_order`; d (N,) scratch."""
+    B = targets.shape[1]
+    for j in range(4):
+        targets[k, t % B, j] = u[j]
+    count = min(t + 1, B)
+    kept = 0
+    for b in range(B):
+        if np.isfinite(targets[k, b, 0]):
+            kept += 1
+    R = draws.shape[0]
+    replays = min(R, kept // 4)  # never more than a quarter of the targets kept
+    wk = w[k]
+    for i in range(replays):
+        ur = targets[k, int(draws[i] * count)]
+        if not (active and np.isfinite(ur[0]) and np.isfinite(ur[1]) and np.isfinite(ur[2]) and np.isfinite(ur[3])):
+            continue
+        winner = _nearest(wk, metric[k], ur, d)
+        near, near_d2 = order[winner], order_d2[winner]
+        for q in range(near.shape[0]):  # outwards from the winner, until the weights are 0
+            h = table[0, near_d2[q]]
+            if h == 0.0:
+                break
+            wr = wk[near[q]]
+            for j in range(4):
+                wr[j] += h * (ur[j] - wr[j])
+
+
+@_jit
+def _rapid_due(rapid, diverged_at):
+    """Whether a network's self-model is to be fitted before this step (the glue fits in NumPy)."""
+    state = rapid[2]
+    moves_count, next_fit = state[8], state[9]
+    for k in range(moves_count.shape[0]):
+        if diverged_at[k] < 0 and moves_count[k] >= next_fit[k]:
+            return True
+    return False
+
+
+@_jit
+def _rapid_after(rapid, i, k, t, s, table, d2i, active, learn_theta, w, theta, A, metric, u, th_i, v_i, th_f, v_f,
+                 moved, w_before):
+    """Rapid learning after network k's step 8 (vmc.beyond.rapid.RapidLearning.after_step): the gross
+    miss, the replays, the self-model. rapid = (targets, draws (n, K, R), the self-model's state
+    (vmc.beyond.rapid_kernel.state_of), restarted (K,), and `_lattice_order`'s two arrays)."""
+    targets, draws, state, restarted, order, order_d2 = rapid
+    acc = 0.0
+    for j in range(4):
+        e = u[j] - v_i[j]
+        acc += e * e * metric[k, j]
+    state[0][k, t % state[0].shape[1]] = np.sqrt(acc)  # the misses' ring
+    if draws.shape[2] > 0:  # (moved: scratch here)
+        _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws[i, k], moved)
+    ds = d2i[s]
+    for r in range(w.shape[1]):  # the weights of step 8 on each node
+        moved[r] = table[1, ds[r]] if learn_theta else 0.0
+    _model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A, metric, state, restarted)
+
+
 @_jit
 def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen, diverged_at,
-          origins, axes, sliding, tip, cams, last, last_s):
+          origins, axes, sliding, tip, cams, last, last_s, rapid=None):
     """n learning steps of K networks with targets (n, K, 3), changing the state arrays in place.
 
-    schedules (4, 3): (initial, final, t_max) of ε, ε', σ, σ'; d2i (N, N) the squared lattice
-    distances as integers, all below d2_size. last (K, 12 + 2L) and last_s (K,) get the last step's movement
+    schedules (4, 5): see `_neighbourhood_row`; d2i (N, N) the squared lattice distances as
+    integers, all below d2_size. last (K, 12 + 2L) and last_s (K,) get the last step's movement
     (`_estimates`). Step by step, each network in turn (they are independent: exactly lockstep).
+    rapid: rapid learning's arrays (`_rapid_after`), or None. Returns the steps taken: n, or with
+    rapid learning fewer where a network's self-model is to be fitted before the next.
     """
     n, K = targets.shape[0], targets.shape[1]
-    L = theta.shape[2]
+    N, L = theta.shape[1], theta.shape[2]
     table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
+    moved, w_before = np.empty(N), np.empty((N, 4))
     for i in range(n):
+        if rapid is not None and i > 0 and _rapid_due(rapid, diverged_at):
+            return i
         _neighbourhood_row(schedules, float(t0 + i), table)
         for k in range(K):
+            if rapid is not None:
+                w_before[:, :] = w[k]
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
             _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
+            if rapid is not None:
+                _rapid_after(rapid, i, k, t0 + i, s, table, d2i, active, learn_theta, w, theta, A, metric, u,
+                             th_i, v_i, th_f, v_f, moved, w_before)
+    return n
 
 
 @_jit
 def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, limit, guard, unseen,
                     diverged_at, origins, axes, sliding, tip, cams, last, last_s,
-                    B, row_weights, theta0, task_dim, null_gain, midrange_gain, explore, normals, last_P):
+                    B, row_weights, theta0, task_dim, null_gain, midrange_gain, explore, normals, last_P, rapid=None):
     """`learn` for a redundant arm with the learned null space (vmc.model.redundant.NullSpaceResolver):
     B (K, N, 4, L) the learned forward Jacobians; normals (n, K, L) the exploration's draws;
-    last_P (K, L, L) gets the last step's null-space projectors."""
+    last_P (K, L, L) gets the last step's null-space projectors. Returns the steps taken (as `learn`)."""
     n, K = targets.shape[0], targets.shape[1]
     N, L = theta.shape[1], theta.shape[2]
     table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
     B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
     d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
+    moved, w_before = np.empty(N), np.empty((N, 4))
     for i in range(n):
+        if rapid is not None and i > 0 and _rapid_due(rapid, diverged_at):
+            return i
         _neighbourhood_row(schedules, float(t0 + i), table)
         for k in range(K):
+            if rapid is not None:
+                w_before[:, :] = w[k]
             s, learn_theta, learn_A, active = _estimates(
                 k, w, theta, A, metric, targets[i, k], t0 + i, min_dv2, limit, guard, unseen,
                 diverged_at, origins, axes, sliding, tip, cams, u, th_i, th_f, v_i, v_f, t_star, A_star, p, last, last_s)
@@ -539,6 +648,10 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
                         Br = Bk[r]
                         for q in range(4 * L):
                             Br[q] += h_A * (Bs[q] - Br[q])
+            if rapid is not None:
+                _rapid_after(rapid, i, k, t0 + i, s, table, d2i, active, learn_theta, w, theta, A, metric, u,
+                             th_i, v_i, th_f, v_f, moved, w_before)
+    return n
 
 
 # --- using the learned maps (evaluation) ----------------------------------------------------------
@@ -725,6 +838,15 @@ def _lattice_index(shape: tuple) -> np.ndarray:
     return index, int(index.max()) + 1
 
 
+@functools.lru_cache(maxsize=8)
+def _lattice_order(shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Per node, every node in order of lattice distance from it (N, N), and those squared distances
+    (N, N) as table indices: a replay's update stops where the neighbourhood's weight is 0."""
+    index = _lattice_index(shape)[0]
+    order = np.argsort(index, axis=1, kind="stable")
+    return order, np.take_along_axis(index, order, axis=1)
+
+
 def learn_steps(learner, n: int, x: np.ndarray | None = None):
     """Take n learning steps of `learner` in compiled code; returns the last step's Movement fields
     (vmc.model.learner.Movement(*fields): this module does not import vmc.model.learner, which imports it).
@@ -743,7 +865,8 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
     sch = cfg.schedules
     cached = getattr(learner, "_kernel_schedules", None)
     if cached is None or cached[0] is not sch:  # by identity: cheap (set_schedules makes a new one)
-        cached = sch, np.array([(x.initial, x.final, x.t_max) for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
+        cached = sch, np.array([(x.initial, x.final, x.t_max, getattr(x, "knee_t", 1.0), getattr(x, "knee_progress", 0.0))
+                                for x in (sch.eps, sch.eps_out, sch.sigma, sch.sigma_out)])
         learner._kernel_schedules = cached
     schedules = cached[1]
     limit = -1.0 if cfg.max_theta_step is None else float(cfg.max_theta_step)
@@ -759,20 +882,42 @@ def learn_steps(learner, n: int, x: np.ndarray | None = None):
         last_P = np.empty((K, L, L))
         row_weights = np.ascontiguousarray(res.row_weights, dtype=float)
 
+    rapid = learner.rapid
+    if rapid is not None:  # the replays' uniform numbers, R a step per network from its own generator
+        rapid.normalise_images(learner)  # (once, at the first step: here, before any thread moves a node)
+        R = rapid.replays(learner)
+        draws = np.stack([g.random((n, R)) for g in rapid.replay_rngs], axis=1) if R else np.zeros((n, K, 0))
+        restarted, restarts = np.full(K, -1, dtype=np.int64), []
+        order = _lattice_order(tuple(cfg.lattice_shape))
+
     def run(k: slice) -> None:
-        args = (learner.w[k], learner.theta[k], learner.A[k], learner.metric[k],
-                np.ascontiguousarray(targets[:, k]), schedules, d2i, d2_size, int(learner.t),
-                cfg.min_delta_v ** 2, limit, learner.guard_count[k], learner.unseen_count[k],
-                learner.diverged_at[k], *world_args, last[k], last_s[k])
-        if res is None:
-            learn(*args)
-        else:
-            learn_redundant(*args, res.B[k], row_weights[k], res.theta0, int(res.task_dim), res.null_gain,
-                            res.midrange_gain, res.explore, np.ascontiguousarray(normals[:, k]), last_P[k])
+        done = 0
+        while done < n:  # with rapid learning, in stretches between the fits of the self-models
+            extra = ()
+            if rapid is not None:
+                rapid.before_step(learner, k)  # the fits due (NumPy), these networks' only
+                extra = ((rapid.targets[k], np.ascontiguousarray(draws[done:, k]), _rapid_state(rapid, learner, k),
+                          restarted[k], *order),)
+            args = (learner.w[k], learner.theta[k], learner.A[k], learner.metric[k],
+                    np.ascontiguousarray(targets[done:, k]), schedules, d2i, d2_size, int(learner.t) + done,
+                    cfg.min_delta_v ** 2, limit, learner.guard_count[k], learner.unseen_count[k],
+                    learner.diverged_at[k], *world_args, last[k], last_s[k])
+            if res is None:
+                done += learn(*args, *extra)
+            else:
+                done += learn_redundant(*args, res.B[k], row_weights[k], res.theta0, int(res.task_dim),
+                                        res.null_gain, res.midrange_gain, res.explore,
+                                        np.ascontiguousarray(normals[done:, k]), last_P[k], *extra)
+            if rapid is not None:
+                for j in np.flatnonzero(restarted[k] >= 0) + (k.start or 0):
+                    restarts.append((int(j), int(restarted[j])))
+                restarted[k] = -1
 
     _per_network(K, n * K >= _PARALLEL_STEPS, run)
     if res is not None:
         res.last_projector, res._B_star = last_P, None
+    if rapid is not None:  # in the order the NumPy rule finds them, whatever the threads did
+        rapid.restarts.extend(sorted(restarts, key=lambda r: (r[1], r[0])))
     return (targets[-1].copy(), last[:, :4], last_s, last[:, 12:12 + L], last[:, 4:8],
                     last[:, 12 + L:], last[:, 8:12])
 

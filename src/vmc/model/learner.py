@@ -202,8 +202,8 @@ class Learner:
             return "the neural-gas input map is not compiled"
         if self.relearn is not None:
             return "fast re-learning is not compiled"
-        if self.rapid is not None:
-            return "rapid learning is not compiled"
+        if self.rapid is not None and not self.rapid.compiled(self):
+            return "rapid learning's pose memory is not compiled (it is where the self-model is off)"
         if not all(type(g) is np.random.Generator for g in self.train_rngs):
             return "the training targets come from custom generators"
         if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)) or (
@@ -298,9 +298,9 @@ class Learner:
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
         if self.rapid is not None:
-            # Beyond the book (vmc.beyond.rapid): replayed targets, and every node's θ_r and A_r onto
-            # the self-model (h + h_θ: how far steps 6 and 8 moved each node).
-            self.rapid.after_step(self, move, h + h_theta)
+            # Beyond the book (vmc.beyond.rapid): replayed targets, and the nodes' θ_r and A_r onto the
+            # self-model (h_θ: how far step 8 moved each node's).
+            self.rapid.after_step(self, move, h_theta)
         self.t += 1
         self.last = move
 
