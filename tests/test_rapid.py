@@ -106,12 +106,48 @@ def test_a_trusted_self_model_starts_afresh_at_the_first_move_after_a_change():
 def test_rapid_learner_saves_and_loads_bit_for_bit():
     learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1)))
     learner.step(30)
-    copy = load_learner("copy", map_bytes(learner))
+    data = map_bytes(learner)
+    copy, one = load_learner("copy", data), load_learner("one", data, network=1)
     assert copy.rapid is not None and copy.config.schedules == learner.config.schedules
     assert np.array_equal(copy.rapid.poses, learner.rapid.poses)
+    assert copy.rapid.has_model.all() and np.array_equal(copy.rapid.cams, learner.rapid.cams)
     learner.step(20)
     copy.step(20)
+    one.step(20)
     assert np.array_equal(copy.theta, learner.theta) and np.array_equal(copy.A, learner.A)
+    # Network 1 alone goes on as it did beside network 0 (its self-model and replays are its own).
+    assert np.array_equal(one.theta[0], learner.theta[1]) and np.array_equal(one.rapid.cams[0], learner.rapid.cams[1])
+
+
+def test_a_map_of_the_earlier_self_model_loads_with_its_rapid_state_afresh():
+    """A map saved with the tensor-form self-model of issue 15 (a Gram matrix, one replay generator,
+    four configuration fields this version has not): its maps load as they were, its rapid state
+    starts afresh (the moves re-teach it within a few dozen steps)."""
+    import io
+    import json
+
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0,)))
+    learner.step(30)
+    members = dict(np.load(io.BytesIO(map_bytes(learner))))
+    header = json.loads(members["header"].item())
+    fields = header["config"]["fields"]["rapid"]["fields"]
+    for name in ("model_noise_trust", "model_noise_fail", "model_moves", "model_growth", "model_dirty",
+                 "model_drift", "model_sweep"):
+        fields.pop(name)
+    fields.update(model_decay=0.995, model_max_features=250, model_every=10, model_fast_steps=1000)
+    values = header["values"]
+    values["rapid.replay_rng"] = values.pop("rapid.replay_rngs")[0]
+    for name in [n for n in members if n.startswith("state/rapid.") and n != "state/rapid.targets"]:
+        members.pop(name)
+    members["state/rapid.gram"] = np.zeros((1, 2, 81, 81))
+    members["header"] = np.array(json.dumps(header))
+    buffer = io.BytesIO()
+    np.savez(buffer, **members)
+    old = load_learner("old", buffer.getvalue())
+    assert old.config.rapid == RapidConfig() and np.array_equal(old.theta, learner.theta)
+    assert not old.rapid.has_model.any() and old.rapid.moves_count[0] == 0 and not hasattr(old.rapid, "gram")
+    old.step(60)
+    assert old.rapid.trusted.all()
 
 
 def test_config_file_key_and_variant_token():
@@ -181,6 +217,37 @@ def test_the_chain_derivatives_are_its_differences():
     assert np.abs(dX - numeric).max() < 1e-7 * np.abs(dX).max()
 
 
+def test_a_redundant_arm_learns_as_fast_with_its_self_model():
+    """The 5-joint arm's self-model has 6 numbers a joint (vmc.beyond.chain), fitted as the 3-joint
+    arm's is. Measured (4 seeds, 1000 targets, `vmc curve --arm arm5 --rapid`): median 0.0057, worst
+    0.0078 after 100 steps; 0.0018 / 0.0027 after 200, where vmc's rule is at 0.10 and 0.08 (and first
+    below 1 % after 2300 steps). Asserted: every seed below 1 % (0.007) after 200 steps, the median
+    below 0.3 % (0.0021) — the issue's targets are 200 and 500 movements."""
+    learner = Learner(Config(arm="arm5", rapid=RapidConfig(), seeds=(0, 1, 2, 3)))
+    learner.step(200)
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert e.max() < 0.007 and np.median(e) < 0.0021
+    assert learner.rapid.trusted.all() and not learner.rapid.restarts
+
+
+def test_with_image_noise_the_model_measures_the_noise_and_is_trusted():
+    """512-pixel cameras, centroids to 1/10 px, Gaussian noise 0.3 px: the fit's own error per image
+    coordinate is the sensors' noise (measured within 2 % of sqrt(0.3² + 0.1²/12) px in 4 seeds), the
+    model is trusted, and after 300 steps the error is below 1 % in every seed (measured: median
+    0.0025, worst 0.0029, where vmc's rule is at 0.044 and first below 1 % after 2400 steps)."""
+    from vmc.world.sensors import SensorModel
+
+    learner = Learner(Config(rapid=RapidConfig(), seeds=(0, 1, 2, 3), sensors=(SensorModel(512, "centroid", 0.3),) * 2))
+    learner.step(300)
+    pixel = np.array([s.pixel for s in learner.world.sensors.sensors for _ in range(2)])
+    per_coordinate = np.sqrt(0.3 ** 2 + 0.1 ** 2 / 12) * pixel / learner.rapid.scale  # (K, 4), in image spreads
+    expected = np.sqrt((per_coordinate ** 2).mean(1))
+    assert np.all(np.abs(learner.rapid.noise / expected - 1) < 0.1)
+    assert learner.rapid.trusted.all() and not learner.rapid.restarts
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert e.max() < 0.007
+
+
 def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
     """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
 
@@ -192,6 +259,23 @@ def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
     e = positioning_error(learner, 1000, corrections=1)[:, 1]
     assert np.median(e) < 0.0021 and e.max() < 0.007
     assert learner.rapid.trusted.all() and not learner.diverged.any()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor", [None, "512:centroid:0.3"], ids=["ideal", "noisy"])
+def test_no_false_restart_in_ten_thousand_steps(sensor):
+    """8 seeds, 10 000 steps of normal learning (no change of the world), ideal cameras and 512-pixel
+    ones with 0.3 px noise: no trusted model ever misses a move by more than it may (a restart),
+    every model trusted at the end, and every seed's error below vmc's rule's final there (ideal:
+    0.00091; with the noise: 0.0031, docs/curves/sensors)."""
+    from vmc.world.sensors import parse_sensor
+
+    sensors = None if sensor is None else (parse_sensor(sensor),) * 2
+    learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8)), sensors=sensors))
+    learner.step(10_000)
+    assert learner.rapid.restarts == [] and learner.rapid.trusted.all() and not learner.diverged.any()
+    e = positioning_error(learner, 1000, corrections=1)[:, 1]
+    assert e.max() < (0.00091 if sensor is None else 0.0031)
 
 
 @pytest.mark.slow

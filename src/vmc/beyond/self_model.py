@@ -94,7 +94,7 @@ class SelfModel:
 
     def _init_self_model(self, K: int, N: int, L: int, seeds) -> None:
         B = self.config.model_moves
-        self.centre = self.scale = None
+        self.centre, self.scale = np.full((K, 4), np.nan), np.full((K, 4), np.nan)  # set at the first step
         self.rot, self.shift = np.full((K, L, 3, 3), np.nan), np.full((K, L, 3), np.nan)
         self.tip, self.cams = np.full((K, 3), np.nan), np.full((K, 2, 3, 4), np.nan)
         self.has_model = np.zeros(K, dtype=bool)
@@ -159,8 +159,8 @@ class SelfModel:
     def normalise_images(self, learner) -> None:
         """Fix the images' centre and scale (per coordinate) from where the nodes are, once: at the
         first step, before it."""
-        if self.centre is None:
-            self.centre, self.scale = learner.w.mean(1), learner.w.std(1) + 1e-12
+        if np.isnan(self.centre).all():
+            self.centre[:], self.scale[:] = learner.w.mean(1), learner.w.std(1) + 1e-12
 
     def _normalised(self, v: np.ndarray) -> np.ndarray:
         return (v - self.centre) / self.scale
