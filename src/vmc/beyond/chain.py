@@ -55,6 +55,14 @@ def rotation(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (np.sin(angle) / angle) * K + ((1 - np.cos(angle)) / angle ** 2) * (K @ K)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (np.cross's numbers, without its overhead: this runs per joint)."""
+    a0, a1, a2, b0, b1, b2 = a[..., 0], a[..., 1], a[..., 2], b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
+
+
 def forward(rot, shift, tip, prismatic, theta, derivatives: bool = False, params: bool = False):
     """The hand X (..., 3) for commands theta (..., L); rot (..., L, 3, 3), shift (..., L, 3) and
     tip (..., 3) broadcast against theta's leading axes.
@@ -84,14 +92,14 @@ def forward(rot, shift, tip, prismatic, theta, derivatives: bool = False, params
     X = p + (R @ tip[..., :, None])[..., 0]
     out = [X]
     if derivatives:
-        d = [axes[j] if prismatic[j] else np.cross(axes[j], X - origins[j]) for j in range(L)]
+        d = [axes[j] if prismatic[j] else _cross(axes[j], X - origins[j]) for j in range(L)]
         out.append(np.stack(d, -1))
     if params:
         d = np.empty(X.shape[:-1] + (3, 6 * L + 3))
         for j, (Rb, pb) in enumerate(before):
             Rb = np.broadcast_to(Rb, X.shape[:-1] + (3, 3))
             for c in range(3):  # a turn about the c-th axis of the frame before O_j
-                d[..., :, 6 * j + c] = np.cross(Rb[..., :, c], X - pb)
+                d[..., :, 6 * j + c] = _cross(Rb[..., :, c], X - pb)
             d[..., :, 6 * j + 3:6 * j + 6] = Rb
         d[..., :, 6 * L:] = R
         out.append(d)

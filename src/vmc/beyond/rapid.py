@@ -126,6 +126,7 @@ class RapidConfig:
     model_growth: float = 0.25
     model_dirty: float = 1e-3
     model_drift: float = 0.3
+    model_stuck: float = 3.0
     model_sweep: int = 50
     replay: int | None = None
     replay_buffer: int = 1000
@@ -140,7 +141,7 @@ class RapidConfig:
                   "model_noise_trust": dict(positive=True), "model_noise_fail": dict(positive=True),
                   "model_step": dict(positive=True), "model_moves": dict(minimum=16, integer=True),
                   "model_growth": dict(positive=True), "model_dirty": dict(positive=True),
-                  "model_drift": dict(positive=True),
+                  "model_drift": dict(positive=True), "model_stuck": dict(positive=True),
                   "model_sweep": dict(minimum=1, integer=True), "replay": dict(minimum=0, integer=True),
                   "replay_buffer": dict(minimum=1, integer=True)}
         optional = {"input_knee", "output_knee", "miss_radius", "replay"}
@@ -165,6 +166,10 @@ class RapidConfig:
 
 
 _MISSES = 50  # gross misses remembered for the trust test and the kernel's miss radius
+# A replay leaves out the nodes whose weight is below this fraction of its winner's (ε h_rs < 1e-8 ε):
+# they would move by less than 1e-8 of their distance to the target, and they are most of the nodes
+# a late step's neighbourhood reaches (its σ is 0.4 spacings until t = 6000).
+REPLAY_CUT = 1e-8
 
 
 class RapidLearning(SelfModel, PoseMemory):
@@ -239,7 +244,7 @@ class RapidLearning(SelfModel, PoseMemory):
             diff = u[:, None, :] - learner.w
             dist2 = ((diff * diff) @ m[:, :, None])[..., 0]
             h, _ = learner._neighbourhoods(dist2.argmin(-1), dist2)
-            h *= seen[:, None]
+            h = np.where(h >= REPLAY_CUT * h.max(-1, keepdims=True), h, 0.0) * seen[:, None]
             learner.w += h[..., None] * diff
 
     def replays(self, learner) -> int:

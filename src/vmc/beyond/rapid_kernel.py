@@ -22,12 +22,16 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .self_model import _CHECKED, _RING, first_fit_moves
+from ..core.trig import SINCOS_LIMIT, sincos_reduced
+from .self_model import _CHECKED, _RING, first_fit_moves, lattice_neighbours
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# The per-node helpers are inlined where they are called: a call of a compiled function counts every
+# array it is handed in and out (atomic operations), which cost more than these small loops.
+_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # The order of the numbers in `parameters` (see state_of).
-PARAMETERS = ("trust", "noise_trust", "noise_fail", "step", "dirty", "drift", "block", "first_fit", "floor")
+PARAMETERS = ("trust", "noise_trust", "noise_fail", "step", "dirty", "drift", "block", "first_fit", "floor", "stuck")
 
 
 def state_of(rapid, learner, networks: slice) -> tuple:
@@ -39,15 +43,28 @@ def state_of(rapid, learner, networks: slice) -> tuple:
     k = networks
     N = learner.N
     parameters = np.array([c.model_trust, c.model_noise_trust, c.model_noise_fail, c.model_step, c.model_dirty,
-                           c.model_drift, -(-N // c.model_sweep), first_fit_moves(learner.L), 1e-6])
+                           c.model_drift, -(-N // c.model_sweep), first_fit_moves(learner.L), 1e-6, c.model_stuck])
     prismatic = np.asarray(learner.world.arm.prismatic, dtype=np.float64)
     return (rapid.misses[k], rapid.model_errors[k], rapid.checked[k], rapid.trusted[k], rapid.has_model[k],
             rapid.noise[k], rapid.moves_theta[k], rapid.moves_v[k], rapid.moves_count[k], rapid.next_fit[k],
             rapid.stale[k], rapid.dirty[k], rapid.drift[k], rapid.model_since[k], rapid.rot[k], rapid.shift[k],
-            rapid.tip[k], rapid.cams[k], rapid.centre[k], rapid.scale[k], prismatic, parameters)
+            rapid.tip[k], rapid.cams[k], rapid.centre[k], rapid.scale[k], prismatic, parameters,
+            lattice_neighbours(learner.coords) if learner.gas is None else np.zeros((0, 6), dtype=np.int64),
+            np.empty((N, learner.L)), np.empty((N, 4 + 4 * learner.L)))
 
 
-@_jit
+_sincos_fast = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(sincos_reduced)
+
+
+@_inline
+def _sincos(x):
+    """(sin x, cos x) by fdlibm's polynomials (vmc.core.trig), libm's far out."""
+    if abs(x) < SINCOS_LIMIT or x != x:
+        return _sincos_fast(x)
+    return np.sin(x), np.cos(x)
+
+
+@_inline
 def _maximum(a, b):
     """np.maximum of two numbers: NaN if either is."""
     if a != a or b != b:
@@ -65,12 +82,13 @@ def _median(x, scratch):
             n += 1
     if n == 0:
         return np.nan
-    s = np.sort(scratch[:n])
+    s = scratch[:n]
+    s.sort()  # in place: no array made
     low, high = s[max((n - 1) // 2, 0)], s[n // 2]
     return low if n % 2 == 1 else (low + high) / 2
 
 
-@_jit
+@_inline
 def _forward(rot, shift, tip, prismatic, theta, X, dX, origins, axes, R, Rn, p, q, derivatives):
     """X (3,) <- the chain's hand for commands theta (L,) (vmc.beyond.chain.forward); with
     derivatives, dX (3, L) <- dX/dθ. origins, axes (L, 3), R, Rn (3, 3), p, q (3,) are scratch."""
@@ -96,7 +114,7 @@ def _forward(rot, shift, tip, prismatic, theta, X, dX, origins, axes, R, Rn, p, 
                 p[i] = p[i] + axes[j, i] * x
                 R[i, 0], R[i, 1] = Rn[i, 0], Rn[i, 1]
         else:
-            c, s = np.cos(x), np.sin(x)
+            s, c = _sincos(x)
             for i in range(3):
                 R[i, 0], R[i, 1] = c * Rn[i, 0] + s * Rn[i, 1], c * Rn[i, 1] - s * Rn[i, 0]
     for i in range(3):
@@ -111,7 +129,7 @@ def _forward(rot, shift, tip, prismatic, theta, X, dX, origins, axes, R, Rn, p, 
                 dX[0, j], dX[1, j], dX[2, j] = a1 * e2 - a2 * e1, a2 * e0 - a0 * e2, a0 * e1 - a1 * e0
 
 
-@_jit
+@_inline
 def _project(cams, X, image, dimage, derivatives):
     """image (4,) <- both cameras' images of X (3,) (vmc.beyond.chain.project); with derivatives,
     dimage (4, 3) <- d image / dX."""
@@ -128,7 +146,7 @@ def _project(cams, X, image, dimage, derivatives):
                 dimage[2 * c + 1, i] = (P[1, i] - i1 * P[2, i]) / depth
 
 
-@_jit
+@_inline
 def _solve_spd(G, B, out, Lc):
     """out (n, m) <- G⁻¹ B for a symmetric positive definite G (n, n), by Cholesky (Lc (n, n) scratch,
     its diagonal holding the reciprocals); False if G is not positive definite."""
@@ -167,7 +185,7 @@ def _scratch(L):
             np.eye(4))
 
 
-@_jit
+@_inline
 def _inverse(J, metric, floor, Jp, scratch):
     """Jp (L, 4) <- J⁺ in the camera metric (vmc.beyond.self_model.inverse); False where it fails."""
     L = J.shape[1]
@@ -218,10 +236,9 @@ def _inverse(J, metric, floor, Jp, scratch):
     return True
 
 
-@_jit
-def _remember(k, theta, v, state):
+@_inline
+def _remember(k, theta, v, moves_theta, moves_v, moves_count, centre, scale):
     """One seen move into network k's ring of moves (images normalised)."""
-    moves_theta, moves_v, moves_count, centre, scale = state[6], state[7], state[8], state[18], state[19]
     B = moves_theta.shape[1]
     slot = moves_count[k] % B
     for l in range(theta.shape[0]):
@@ -231,7 +248,7 @@ def _remember(k, theta, v, state):
     moves_count[k] += 1
 
 
-@_jit
+@_inline
 def _seen(theta, v):
     ok = True
     for i in range(v.shape[0]):
@@ -241,27 +258,105 @@ def _seen(theta, v):
     return ok
 
 
+@_inline
+def _miss(model, pose, w_r, m, X, dX, origins, axes, R, Rn, p3, q3, image, dimage):
+    """|f(pose) - w_r| in the metric m, f the model = (rot, shift, tip, cams, centre, scale, prismatic)
+    of one network (in image units)."""
+    rot, shift, tip, cams, centre, scale, prismatic = model
+    _forward(rot, shift, tip, prismatic, pose, X, dX, origins, axes, R, Rn, p3, q3, False)
+    _project(cams, X, image, dimage, False)
+    acc = 0.0
+    for i in range(4):
+        e = image[i] * scale[i] + centre[i] - w_r[i]
+        acc += e * e * m[i]
+    return np.sqrt(acc)
+
+
+@_inline
+def _image_jacobian(model, pose, out, X, dX, origins, axes, R, Rn, p3, q3, image, dimage):
+    """out (4 + 4L,) <- the model's image f (image units) at pose (L,), then J = d v / dθ (4, L) flat."""
+    rot, shift, tip, cams, centre, scale, prismatic = model
+    L = pose.shape[0]
+    _forward(rot, shift, tip, prismatic, pose, X, dX, origins, axes, R, Rn, p3, q3, True)
+    _project(cams, X, image, dimage, True)
+    for i in range(4):
+        for l in range(L):
+            out[4 + i * L + l] = (dimage[i, 0] * dX[0, l] + dimage[i, 1] * dX[1, l] + dimage[i, 2] * dX[2, l]) * scale[i]
+        out[i] = image[i] * scale[i] + centre[i]
+
+
 @_jit
-def model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A, metric, state, restarted):
+def _borrow(k, due, limit, w, theta, A, m, model, neighbours, chosen, fj, take, candidate, X, dX, origins, axes,
+            R, Rn, p3, q3, image, dimage):
+    """`SelfModel._borrow` for network k's nodes due: a node the model sees more than `limit` from
+    its w_r takes its best lattice neighbour's pose carried to w_r, θ_n + A_n (w_r - w_n), where the
+    model sees that closer (every candidate from the poses as they were before this step's moves).
+    fj (n, 4 + 4L) the model's images and Jacobians at the due nodes' poses, remade where one moved."""
+    L = theta.shape[2]
+    take[:] = False
+    for q in range(due.shape[0]):
+        r = due[q]
+        own = 0.0
+        for i in range(4):
+            e = fj[q, i] - w[k, r, i]
+            own += e * e * m[i]
+        own = np.sqrt(own)
+        if not own > limit:
+            continue
+        best = np.inf
+        for j in range(neighbours.shape[1]):
+            n = neighbours[r, j]
+            if n < 0:
+                continue
+            finite = True
+            for l in range(L):
+                acc = 0.0
+                for i in range(4):
+                    acc += A[k, n, l, i] * (w[k, r, i] - w[k, n, i])
+                candidate[l] = theta[k, n, l] + acc
+                finite = finite and np.isfinite(candidate[l])
+            if not finite:
+                continue
+            miss = _miss(model, candidate, w[k, r], m, X, dX, origins, axes, R, Rn, p3, q3, image, dimage)
+            if miss < best:  # (the first of equal ones, as argmin; NaN never)
+                best = miss
+                chosen[q, :] = candidate
+        take[q] = best < own
+    for q in range(due.shape[0]):
+        if take[q]:
+            theta[k, due[q], :] = chosen[q]
+            _image_jacobian(model, theta[k, due[q]], fj[q], X, dX, origins, axes, R, Rn, p3, q3, image, dimage)
+
+
+@_jit
+def make_work(N, L):
+    """The buffers `model_step` works in (made once per call of the kernel's loops)."""
+    return (np.empty(_RING), np.empty(3), np.empty((3, L)), np.empty(4), np.empty((4, 3)), np.empty((L, 3)),
+            np.empty((L, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty((4, L)),
+            np.empty((L, 4)), np.empty(L), np.empty((L, 4)), np.empty((4, 4)), _scratch(L),
+            np.empty(N, dtype=np.int64), np.empty(N, dtype=np.bool_), np.empty(L))
+
+
+@_jit
+def model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A, metric, state, restarted, work):
     """Network k's self-model after step t's book update and replays (`SelfModel.model_after_step`
     without fast re-learning's alarms): moved (N,) the weights of step 8 on each node, w_before
-    (N, 4) the nodes' w_r before the step."""
+    (N, 4) the nodes' w_r before the step; work: `make_work`'s buffers."""
     (misses, errors, checked, trusted, has_model, noise, moves_theta, moves_v, moves_count, next_fit,
-     stale, dirty, drift, model_since, rot, shift, tip, cams, centre, scale, prismatic, parameters) = state
+     stale, dirty, drift, model_since, rot, shift, tip, cams, centre, scale, prismatic, parameters,
+     neighbours, scratch_theta, scratch_fj) = state
     trust, noise_trust, noise_fail, max_step = parameters[0], parameters[1], parameters[2], parameters[3]
     dirty_limit, drift_limit, block = parameters[4], parameters[5], int(parameters[6])
-    first_fit, floor = int(parameters[7]), parameters[8]
+    first_fit, floor, stuck = int(parameters[7]), parameters[8], parameters[9]
+    (scratch, X, dX, image, dimage, origins, axes, R, Rn, p3, q3, Jn, Jp, d_theta, dA, rest, inverse_work,
+     due, take, candidate) = work
     N, L = theta.shape[1], theta.shape[2]
     m = metric[k]
-    scratch = np.empty(_RING)
     typical = _median(misses[k], scratch)
     noise_norm = 0.0
     for i in range(4):
         noise_norm += m[i] * scale[k, i] * scale[k, i]
     noise_norm = noise[k] * np.sqrt(noise_norm)
-    X, dX, image, dimage = np.empty(3), np.empty((3, L)), np.empty(4), np.empty((4, 3))
-    origins, axes, R, Rn, p3, q3 = np.empty((L, 3)), np.empty((L, 3)), np.empty((3, 3)), np.empty((3, 3)), \
-        np.empty(3), np.empty(3)
     if has_model[k] and active:
         _forward(rot[k], shift[k], tip[k], prismatic, th_i, X, dX, origins, axes, R, Rn, p3, q3, False)
         _project(cams[k], X, image, dimage, False)
@@ -281,9 +376,9 @@ def model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A,
             restarted[k] = t
     if active:
         if _seen(th_i, v_i):
-            _remember(k, th_i, v_i, state)
+            _remember(k, th_i, v_i, moves_theta, moves_v, moves_count, centre, scale)
         if _seen(th_f, v_f):
-            _remember(k, th_f, v_f, state)
+            _remember(k, th_f, v_f, moves_theta, moves_v, moves_count, centre, scale)
     error = _median(errors[k], scratch)
     trusted[k] = (has_model[k] and active and checked[k] >= _CHECKED
                   and error < _maximum(trust * typical, noise_trust * noise_norm))
@@ -301,20 +396,27 @@ def model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A,
     full = stale[k]
     stale[k] = False
     first = (t * block) % N
-    Jn, Jp, d_theta = np.empty((4, L)), np.empty((L, 4)), np.empty(L)
-    dA, rest, scratch = np.empty((L, 4)), np.empty((4, 4)), _scratch(L)
+    n_due = 0
     for r in range(N):
         turn = (r - first + N) % N < block
-        if not (full or dirty[k, r] >= dirty_limit or drift[k, r] >= drift_limit or turn):
-            continue
-        dirty[k, r], drift[k, r] = 0.0, 0.0
-        _forward(rot[k], shift[k], tip[k], prismatic, theta[k, r], X, dX, origins, axes, R, Rn, p3, q3, True)
-        _project(cams[k], X, image, dimage, True)
+        if full or dirty[k, r] >= dirty_limit or drift[k, r] >= drift_limit or turn:
+            dirty[k, r], drift[k, r] = 0.0, 0.0
+            due[n_due] = r
+            n_due += 1
+    model = (rot[k], shift[k], tip[k], cams[k], centre[k], scale[k], prismatic)
+    for q_due in range(n_due):
+        _image_jacobian(model, theta[k, due[q_due]], scratch_fj[q_due], X, dX, origins, axes, R, Rn, p3, q3,
+                        image, dimage)
+    if neighbours.shape[0] == N:
+        _borrow(k, due[:n_due], stuck * typical, w, theta, A, m, model, neighbours, scratch_theta, scratch_fj,
+                take[:n_due], candidate, X, dX, origins, axes, R, Rn, p3, q3, image, dimage)
+    for q_due in range(n_due):
+        r = due[q_due]
         for i in range(4):  # J = d v / dθ in image units, f the image
             for l in range(L):
-                Jn[i, l] = (dimage[i, 0] * dX[0, l] + dimage[i, 1] * dX[1, l] + dimage[i, 2] * dX[2, l]) * scale[k, i]
-            image[i] = image[i] * scale[k, i] + centre[k, i]
-        if not _inverse(Jn, m, floor, Jp, scratch):
+                Jn[i, l] = scratch_fj[q_due, 4 + i * L + l]
+            image[i] = scratch_fj[q_due, i]
+        if not _inverse(Jn, m, floor, Jp, inverse_work):
             continue
         size = 0.0
         for l in range(L):

@@ -242,6 +242,8 @@ class SelfModel:
         c, m = self.config, learner.metric
         nodes = self.projected_nodes(learner.t, typical)
         k = np.flatnonzero(nodes.any(1))
+        if learner.gas is None:
+            self._borrow(learner, nodes, k, prismatic, typical)
         theta, A, w = learner.theta[k], learner.A[k], learner.w[k]
         with np.errstate(all="ignore"):
             X, dX = _chain.forward(self.rot[k, None], self.shift[k, None], self.tip[k, None], prismatic, theta,
@@ -257,6 +259,58 @@ class SelfModel:
         ok = np.isfinite(d_theta).all(-1) & np.isfinite(d_A).all(axis=(-1, -2)) & nodes[k]
         learner.theta[k] += np.where(ok[..., None], d_theta, 0.0)
         learner.A[k] += np.where(ok[..., None, None], d_A, 0.0)
+
+
+    def _images(self, k, prismatic, theta):
+        """What network k's models say the cameras see at theta (len(k), ..., L), in image units."""
+        extra = (None,) * (theta.ndim - 2)
+        X = _chain.forward(self.rot[(k, *extra)], self.shift[(k, *extra)], self.tip[(k, *extra)], prismatic, theta)
+        image = _chain.project(self.cams[(k, *extra)], X)
+        return image * self.scale[(k, *extra)] + self.centre[(k, *extra)]
+
+    def _borrow(self, learner, nodes, k, prismatic, typical) -> None:
+        """A node due whose pose the model sees more than `model_stuck` typical gross misses from its
+        w_r takes its best lattice neighbour's pose carried to w_r along that neighbour's map,
+        θ_n + A_n (w_r − w_n), where the model sees that closer to w_r (nodes of one network
+        that started on different branches of the arm — elbow up and down — pull each other
+        through step 8's cooperation, and one Gauss-Newton step at a time cannot cross over)."""
+        m = learner.metric[k][:, None, :]
+        with np.errstate(all="ignore"):
+            miss = np.sqrt((((self._images(k, prismatic, learner.theta[k]) - learner.w[k]) ** 2) * m).sum(-1))
+            stuck = nodes[k] & (miss > self.config.model_stuck * typical[k][:, None])
+        if not stuck.any():
+            return
+        near = lattice_neighbours(learner.coords)  # (N, 6), -1 past the lattice's edge
+        n = np.maximum(near, 0)
+        w, theta, A = learner.w[k], learner.theta[k], learner.A[k]
+        candidate = theta[:, n] + (A[:, n] @ (w[:, :, None] - w[:, n])[..., None])[..., 0]  # (k, N, 6, L)
+        with np.errstate(all="ignore"):
+            seen = self._images(k, prismatic, candidate)
+            cand = np.sqrt((((seen - w[:, :, None]) ** 2) * m[:, :, None]).sum(-1))
+        cand = np.where((near >= 0)[None] & np.isfinite(cand) & np.isfinite(candidate).all(-1), cand, np.inf)
+        best = cand.argmin(-1)
+        take = stuck & (np.take_along_axis(cand, best[..., None], -1)[..., 0] < miss)
+        chosen = np.take_along_axis(candidate, best[..., None, None], -2)[..., 0, :]
+        learner.theta[k] = np.where(take[..., None], chosen, theta)
+
+
+def lattice_neighbours(coords: np.ndarray) -> np.ndarray:
+    """(N, 6) each node's neighbours one lattice step away along an axis (-1 where the lattice ends)."""
+    key = coords.tobytes()
+    if _NEIGHBOURS.get("key") != key:
+        N = len(coords)
+        index = {tuple(c): i for i, c in enumerate(np.rint(coords).astype(int).tolist())}
+        out = np.full((N, 6), -1, dtype=np.int64)
+        for i, c in enumerate(np.rint(coords).astype(int).tolist()):
+            for j, (axis, step) in enumerate((a, s) for a in range(3) for s in (-1, 1)):
+                other = list(c)
+                other[axis] += step
+                out[i, j] = index.get(tuple(other), -1)
+        _NEIGHBOURS.update(key=key, value=out)
+    return _NEIGHBOURS["value"]
+
+
+_NEIGHBOURS: dict = {}
 
 
 def nanmedian_rows(x: np.ndarray) -> np.ndarray:

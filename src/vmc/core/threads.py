@@ -8,9 +8,10 @@ another limit, VMC_BLAS_THREADS=0 leaves BLAS alone. (The 2.4× is the issue's m
 quiet machine; re-measure with `VMC_BLAS_THREADS=0 vmc curve ...` against `vmc curve ...`.)
 
 Networks are independent, so `per_network` splits many of them among threads, each taking some
-networks whole: the compiled rule and evaluation (vmc.model.kernel) and the rapid learner's model fit
-(vmc.beyond.self_model) release the GIL, and each thread writes only its own networks' rows, so the
-results are bit for bit those of one thread. VMC_THREADS=n sets the number of threads (1: none),
+networks whole: the compiled rule and evaluation (vmc.model.kernel, rapid learning's step with it)
+release the GIL, and each thread writes only its own networks' rows (rapid learning's self-model
+fits too, in NumPy, each network from its own moves and generator), so the results are bit for bit
+those of one thread. VMC_THREADS=n sets the number of threads (1: none),
 by default the cores this process may use.
 """
 

@@ -13,6 +13,7 @@ the library's own NumPy rule (`Learner.step(kernel=False)`), the 3-joint arm, on
 
 from __future__ import annotations
 
+import copy
 import os
 import subprocess
 import sys
@@ -77,13 +78,15 @@ class _NumpyRule(Learner):
 
 def _rewinder(learner: Learner) -> Callable[[], None]:
     """A function that puts `learner` back in its present state: its maps, clock, counters and
-    training generators (and a redundant arm's learned Jacobians and exploration generators)."""
+    training generators (and a redundant arm's learned Jacobians and exploration generators, and
+    rapid learning's whole state)."""
     arrays = [learner.w, learner.theta, learner.A, learner.guard_count, learner.unseen_count, learner.diverged_at]
     rngs = list(learner.train_rngs)
     if learner.redundancy is not None:
         arrays.append(learner.redundancy.B)
         rngs += learner.redundancy.rngs
     saved, states, t = [a.copy() for a in arrays], [g.bit_generator.state for g in rngs], learner.t
+    rapid = None if learner.rapid is None else copy.deepcopy(vars(learner.rapid))
 
     def rewind():
         for a, b in zip(arrays, saved):
@@ -91,6 +94,8 @@ def _rewinder(learner: Learner) -> Callable[[], None]:
         for g, state in zip(rngs, states):
             g.bit_generator.state = state
         learner.t = t
+        if rapid is not None:
+            vars(learner.rapid).update(copy.deepcopy(rapid))
 
     return rewind
 
@@ -195,6 +200,9 @@ def _measure(quick: bool, compile_time: bool) -> dict[str, float]:
     r["curve_1"] = min(first, _curve(1, curve_steps, _clock)[0])
     r["curve_1_numpy"] = _curve(1, curve_steps, _clock, _NumpyRule)[0]
     r.update(_startup(repeats, quick, one))
+    from .bench_rapid import measure_rapid
+
+    r.update(measure_rapid(quick))
     if compile_time:
         r.update(_compile_times())
     return r
@@ -269,6 +277,10 @@ def report(r: dict[str, float]) -> str:
             row(f"learning step, 8 networks, {r['threads']:.0f} threads, wall (µs)", r["step_8_threads"], us,
                 r["step_1_wall"], "1 network, wall"),
         ]
+    if "rapid_1_early" in r:
+        from .bench_rapid import rapid_rows
+
+        lines += rapid_rows(r, row)
     lines += [
         row("`vmc reach --map` as a whole process, wall (s)", r["reach_process"], 1, r["numpy_process"],
             "`python -c 'import numpy'`", "≤ 0.5 s"),

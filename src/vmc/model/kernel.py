@@ -35,9 +35,11 @@ import numba
 import numpy as np
 
 from ..core.threads import per_network as _per_network
+from ..core.trig import SINCOS_LIMIT as _SINCOS_LIMIT, sincos_reduced as _sincos_reduced
 from .guards import A_LIMIT as _A_LIMIT, THETA_LIMIT as _THETA_LIMIT  # the NumPy rule's bounds (globals: compiled in)
 from .lattice import squared_lattice_distances
-from ..beyond.rapid_kernel import model_step as _model_step, state_of as _rapid_state
+from ..beyond.rapid import REPLAY_CUT as _REPLAY_CUT
+from ..beyond.rapid_kernel import make_work as _rapid_work, model_step as _model_step, state_of as _rapid_state
 
 # error_model="numpy": IEEE division (inf, NaN) as in NumPy, no Python exception checks (smaller, faster code).
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -59,30 +61,9 @@ def world_arrays(world) -> tuple:
     return world._kernel_arrays
 
 
-# sin and cos by fdlibm's polynomials on [-π/4, π/4] after reduction by π/2 (three-part π/2):
-# within an ulp or two of libm for |x| < _SINCOS_LIMIT, twice as fast, and free of branches, so
-# that a loop over many joint angles compiles to vector instructions; libm beyond.
-_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
-      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
-_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
-      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
-_PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21)
-_SINCOS_LIMIT = 1e5
-
-
-def _sincos_reduced(x):
-    """(sin x, cos x) for |x| < _SINCOS_LIMIT (NaN for NaN), without branches."""
-    n = (x * 0.63661977236758134308 + 6755399441055744.0) - 6755399441055744.0  # rint (1.5 · 2^52), inlined
-    y = ((x - n * _PIO2[0]) - n * _PIO2[1]) - n * _PIO2[2]
-    z = y * y
-    sin = y + y * z * (_S[0] + z * (_S[1] + z * (_S[2] + z * (_S[3] + z * (_S[4] + z * _S[5])))))
-    cos = 1.0 - 0.5 * z + z * z * (_C[0] + z * (_C[1] + z * (_C[2] + z * (_C[3] + z * (_C[4] + z * _C[5])))))
-    q = np.int64(n if n == n else 0.0) & 3  # the quadrant
-    odd = (q & 1) != 0
-    s, c = cos if odd else sin, sin if odd else cos
-    return -s if (q & 2) != 0 else s, -c if ((q + 1) & 2) != 0 else c
-
-
+# sin and cos by fdlibm's polynomials (vmc.core.trig): within an ulp or two of libm for |x| below its
+# limit, twice as fast, and free of branches, so that a loop over many joint angles compiles to
+# vector instructions; libm beyond.
 _sincos_inline = numba.njit(inline="always", cache=True, nogil=True, error_model="numpy")(_sincos_reduced)
 _sincos_reduced = _jit(_sincos_reduced)
 
@@ -459,15 +440,17 @@ def _step_scratch(L, d2_size):
 # --- rapid learning (vmc.beyond.rapid): the replayed targets and the self-model's step ---------------
 
 
-@_jit
-def _nearest(w, metric, u, d):
-    """`_winner` in two passes: the distances d (N,) first (vector instructions), then their first
-    minimum (the first NaN if any)."""
-    N = w.shape[0]
+@numba.njit(inline="always", cache=True, nogil=True, error_model="numpy")  # (16 calls a step: no call overhead)
+def _nearest(wT, metric, u, d):
+    """`_winner` in two passes over the nodes' coordinates wT (4, N) (a transposed copy: the first
+    pass runs in vector instructions): the distances d (N,), then their first minimum (the first
+    NaN if any)."""
+    N = wT.shape[1]
     m0, m1, m2, m3 = metric[0], metric[1], metric[2], metric[3]
     u0, u1, u2, u3 = u[0], u[1], u[2], u[3]
+    w0, w1, w2, w3 = wT[0], wT[1], wT[2], wT[3]
     for r in range(N):
-        e0, e1, e2, e3 = u0 - w[r, 0], u1 - w[r, 1], u2 - w[r, 2], u3 - w[r, 3]
+        e0, e1, e2, e3 = u0 - w0[r], u1 - w1[r], u2 - w2[r], u3 - w3[r]
         d[r] = e0 * e0 * m0 + e1 * e1 * m1 + e2 * e2 * m2 + e3 * e3 * m3
     best, s = np.inf, 0
     for r in range(N):
@@ -480,10 +463,11 @@ def _nearest(w, metric, u, d):
 
 
 @_jit
-def _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws, d):
+def _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws, d, wT):
     """vmc.beyond.rapid.RapidLearning._replay for network k: this step's target into the ring
     targets (K, B, 4), then step 6 again for up to len(draws) remembered targets, draws (R,) the
-    network's uniform numbers for this step. order, order_d2: `_lattice_order`; d (N,) scratch."""
+    network's uniform numbers for this step. order, order_d2: `_lattice_order`; d (N,), wT (4, N)
+    scratch."""
     B = targets.shape[1]
     for j in range(4):
         targets[k, t % B, j] = u[j]
@@ -494,20 +478,27 @@ def _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws, 
             kept += 1
     R = draws.shape[0]
     replays = min(R, kept // 4)  # never more than a quarter of the targets kept
+    cut = _REPLAY_CUT * table[0, 0]  # (table[0, 0]: the winner's weight ε)
     wk = w[k]
+    if replays > 0:
+        for r in range(wk.shape[0]):
+            for j in range(4):
+                wT[j, r] = wk[r, j]
     for i in range(replays):
         ur = targets[k, int(draws[i] * count)]
         if not (active and np.isfinite(ur[0]) and np.isfinite(ur[1]) and np.isfinite(ur[2]) and np.isfinite(ur[3])):
             continue
-        winner = _nearest(wk, metric[k], ur, d)
+        winner = _nearest(wT, metric[k], ur, d)
         near, near_d2 = order[winner], order_d2[winner]
-        for q in range(near.shape[0]):  # outwards from the winner, until the weights are 0
+        for q in range(near.shape[0]):  # outwards from the winner, until the weights are negligible
             h = table[0, near_d2[q]]
-            if h == 0.0:
+            if not h >= cut:
                 break
-            wr = wk[near[q]]
+            r = near[q]
+            wr = wk[r]
             for j in range(4):
                 wr[j] += h * (ur[j] - wr[j])
+                wT[j, r] = wr[j]
 
 
 @_jit
@@ -523,7 +514,7 @@ def _rapid_due(rapid, diverged_at):
 
 @_jit
 def _rapid_after(rapid, i, k, t, s, table, d2i, active, learn_theta, w, theta, A, metric, u, th_i, v_i, th_f, v_f,
-                 moved, w_before):
+                 moved, w_before, wT, work):
     """Rapid learning after network k's step 8 (vmc.beyond.rapid.RapidLearning.after_step): the gross
     miss, the replays, the self-model. rapid = (targets, draws (n, K, R), the self-model's state
     (vmc.beyond.rapid_kernel.state_of), restarted (K,), and `_lattice_order`'s two arrays)."""
@@ -534,11 +525,11 @@ def _rapid_after(rapid, i, k, t, s, table, d2i, active, learn_theta, w, theta, A
         acc += e * e * metric[k, j]
     state[0][k, t % state[0].shape[1]] = np.sqrt(acc)  # the misses' ring
     if draws.shape[2] > 0:  # (moved: scratch here)
-        _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws[i, k], moved)
+        _replay(k, t, u, w, metric, table, order, order_d2, active, targets, draws[i, k], moved, wT)
     ds = d2i[s]
     for r in range(w.shape[1]):  # the weights of step 8 on each node
         moved[r] = table[1, ds[r]] if learn_theta else 0.0
-    _model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A, metric, state, restarted)
+    _model_step(k, t, active, th_i, v_i, th_f, v_f, moved, w_before, w, theta, A, metric, state, restarted, work)
 
 
 @_jit
@@ -555,7 +546,9 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
     n, K = targets.shape[0], targets.shape[1]
     N, L = theta.shape[1], theta.shape[2]
     table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
-    moved, w_before = np.empty(N), np.empty((N, 4))
+    moved, w_before, wT = np.empty(N), np.empty((N, 4)), np.empty((4, N))
+    if rapid is not None:
+        work = _rapid_work(N, L)
     for i in range(n):
         if rapid is not None and i > 0 and _rapid_due(rapid, diverged_at):
             return i
@@ -569,7 +562,7 @@ def learn(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, min_dv2, li
             _update(k, s, w, theta, A, table, d2i, u, t_star, A_star, active, learn_theta, learn_A)
             if rapid is not None:
                 _rapid_after(rapid, i, k, t0 + i, s, table, d2i, active, learn_theta, w, theta, A, metric, u,
-                             th_i, v_i, th_f, v_f, moved, w_before)
+                             th_i, v_i, th_f, v_f, moved, w_before, wT, work)
     return n
 
 
@@ -585,7 +578,9 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
     table, u, th_i, th_f, v_i, v_f, t_star, p, A_star = _step_scratch(L, d2_size)
     B_star, B_tmp, P, PA = np.empty((4, L)), np.empty((4, L)), np.empty((L, L)), np.empty((L, 4))
     d_theta, dv, g, th_e, v_e = np.empty(L), np.empty(4), np.empty(L), np.empty(L), np.empty(4)
-    moved, w_before = np.empty(N), np.empty((N, 4))
+    moved, w_before, wT = np.empty(N), np.empty((N, 4)), np.empty((4, N))
+    if rapid is not None:
+        work = _rapid_work(N, L)
     for i in range(n):
         if rapid is not None and i > 0 and _rapid_due(rapid, diverged_at):
             return i
@@ -650,7 +645,7 @@ def learn_redundant(w, theta, A, metric, targets, schedules, d2i, d2_size, t0, m
                             Br[q] += h_A * (Bs[q] - Br[q])
             if rapid is not None:
                 _rapid_after(rapid, i, k, t0 + i, s, table, d2i, active, learn_theta, w, theta, A, metric, u,
-                             th_i, v_i, th_f, v_f, moved, w_before)
+                             th_i, v_i, th_f, v_f, moved, w_before, wT, work)
     return n
 
 
