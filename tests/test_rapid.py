@@ -189,6 +189,26 @@ def test_self_model_fitted_from_moves_predicts_images_and_jacobians(arm):
     assert cost < 1e-20  # the moves' image errors: rounding
 
 
+@pytest.mark.parametrize("prismatic", [[False] * 4, [True, False, False, False]], ids=["turning", "sliding"])
+def test_the_chain_normalised_sees_what_it_saw(prismatic):
+    """The gauge a fit is left in (the hands centred, with unit spread) changes no image; with a
+    sliding joint, whose command is a length, the chain is only centred (once it was scaled too,
+    and the Tiago's fitted model, with its torso lift, predicted nothing)."""
+    from vmc.beyond import chain
+
+    rng = np.random.default_rng(3)
+    c = chain.Chain.random(rng, np.array(prismatic))
+    c.cams = rng.standard_normal((2, 3, 4))
+    c.cams[:, 2, 3] = 10.0
+    theta = rng.normal(size=(50, 4))
+    n = c.normalised(theta)
+    assert np.abs(n.images(theta) - c.images(theta)).max() < 1e-12 * np.abs(c.images(theta)).max()
+    X = chain.forward(n.rot, n.shift, n.tip, n.prismatic, theta)
+    assert np.abs(X.mean(0)).max() < 1e-12
+    if not any(prismatic):
+        assert np.sqrt(((X - X.mean(0)) ** 2).sum(-1).mean()) == pytest.approx(1.0)
+
+
 def test_the_chain_derivatives_are_its_differences():
     """dX/dθ and the fit's Jacobian (by the chain's and cameras' numbers) against central
     differences, on a random chain with a sliding joint."""

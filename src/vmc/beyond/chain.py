@@ -10,7 +10,8 @@ O_j a rigid offset (rotation R_j, translation t_j), J(θ) a turn by θ about the
 hand in the last joint's frame; and camera c (a 3 × 4 projective matrix P_c) sees it at
 (n_0, n_1) / n_2 with n = P_c (X, 1). That is 6 numbers per joint, 3 for the tip and 12 per camera,
 in an arbitrary frame and scale (the frame, each joint's turn about and slide along its own axis and
-each camera's scale are free: a gauge, 2L + 9 numbers that change nothing the cameras see). No
+each camera's scale are free: a gauge, 2L + 9 numbers that change nothing the cameras see; a
+sliding joint fixes the scale, its command being a length). No
 segment length, camera pose or 3-D position is given: the fit finds a chain and cameras that see
 the hand where the cameras did, and any such chain predicts every other command's image.
 
@@ -163,11 +164,12 @@ class Chain:
 
     def normalised(self, theta: np.ndarray) -> "Chain":
         """The same images from a chain whose hands at `theta` are centred on 0 with unit spread
-        (the gauge: keeps the numbers near 1 however the fits wander)."""
+        (the gauge: keeps the numbers near 1 however the fits wander). A sliding joint moves the
+        hand by its command along a unit axis, so it fixes the chain's scale: then only centred."""
         X = forward(self.rot, self.shift, self.tip, self.prismatic, theta)
         centre = X.mean(0)
-        size = float(np.sqrt(((X - centre) ** 2).sum(-1).mean()))
-        if not np.isfinite(size) or size <= 0:
+        size = 1.0 if self.prismatic.any() else float(np.sqrt(((X - centre) ** 2).sum(-1).mean()))
+        if not np.isfinite(size) or size <= 0 or not np.isfinite(centre).all():
             return self
         shift = self.shift / size
         shift[0] = (self.shift[0] - centre) / size

@@ -45,8 +45,9 @@ from . import chain as _chain
 
 _RING = 50  # the last predictions (and gross misses) the trust test looks at
 _CHECKED = 10  # predictions a model makes before it may be trusted
-_BAD_FIT = 0.02  # image error (rms, in image spreads) above which a fit from a random chain is tried again
-_STARTS = 3  # random chains tried per fit while none fits
+_BAD_FIT = 0.02  # image error (rms, in image spreads) of a trusted model's refit above which random chains are tried
+_EXACT = 1e-9  # ... and below which a random chain's fit ends the search (ideal cameras: the arm itself)
+_STARTS = 3  # random chains tried per fit while the model is not trusted
 _REFIT_ITERATIONS = 10  # Levenberg-Marquardt steps of a refit from the last numbers, at most
 
 
@@ -141,8 +142,11 @@ class SelfModel:
             best, cost = None, np.inf
             if np.isfinite(self.rot[k]).all():  # the last numbers: a good start after a change
                 best, cost = _chain.fit(self.chain(k, prismatic), theta, v, _REFIT_ITERATIONS)
-            if not cost <= _BAD_FIT ** 2 * v.size:  # none yet, or it fits badly: from random chains
-                trial, trial_cost = _chain.fit_afresh(self.model_rngs[k], prismatic, theta, v, _STARTS, _BAD_FIT)
+            # None yet, or not trusted (the last numbers may be a poor minimum: an 8-joint arm's first
+            # fits find one now and then), or it fits badly: from random chains too, the best kept
+            # (unless the last numbers fit to the arithmetic's precision: nothing is left to find).
+            if not (cost <= _EXACT ** 2 * v.size or (self.trusted[k] and cost <= _BAD_FIT ** 2 * v.size)):
+                trial, trial_cost = _chain.fit_afresh(self.model_rngs[k], prismatic, theta, v, _STARTS, _EXACT)
                 if trial_cost < cost:
                     best, cost = trial, trial_cost
             if best is None or not np.isfinite(cost):
