@@ -46,6 +46,9 @@ def ideas(arm: str = "arm3") -> dict[str, Config]:
         "chosen, replay 32": rapid(replay=32),
         "chosen, head start 150": rapid(input_knee=150),
         "chosen + pose memory": rapid(memory=True),
+        "chosen, no pose from a lattice neighbour (model_stuck off)": rapid(model_stuck=1e9),
+        "chosen, nodes onto the model only in turn (no dirt, no drift)": rapid(model_dirty=1e9, model_drift=1e9),
+        "chosen, every node onto the model every step": rapid(model_sweep=1),
         "default, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
             sensors=(SensorModel(512, "centroid", 0.3),) * 2),
         "chosen, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
@@ -71,7 +74,7 @@ def main(argv=None) -> int:
     p.add_argument("--targets", type=int, default=1000)
     p.add_argument("--only", nargs="*", help="ideas whose name contains one of these")
     p.add_argument("--out", help="also write the table (Markdown) to this file")
-    p.add_argument("--arm", default="arm3", help="arm3 or arm5 (on arm5 the self-model is off: vmc.beyond.rapid)")
+    p.add_argument("--arm", default="arm3", help="arm3 or arm5")
     a = p.parse_args(argv)
     steps = [int(x) for x in a.steps.split(",")]
     lines = [f"`python benchmarks/rapid_ideas.py {' '.join(argv if argv is not None else sys.argv[1:])}`", "",

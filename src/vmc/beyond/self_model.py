@@ -242,60 +242,60 @@ class SelfModel:
 
     def _project(self, learner, prismatic, typical) -> None:
         """Where trusted, move the chosen nodes' θ_r one Gauss-Newton step towards w_r and A_r onto
-        the model's inverse Jacobian."""
-        c, m = self.config, learner.metric
-        nodes = self.projected_nodes(learner.t, typical)
-        k = np.flatnonzero(nodes.any(1))
+        the model's inverse Jacobian (node by node: the arrays below are the due nodes' only)."""
+        c = self.config
+        k, r = np.nonzero(self.projected_nodes(learner.t, typical))
         if learner.gas is None:
-            self._borrow(learner, nodes, k, prismatic, typical)
-        theta, A, w = learner.theta[k], learner.A[k], learner.w[k]
+            self._borrow(learner, k, r, prismatic, typical)
+        theta, A, w, m = learner.theta[k, r], learner.A[k, r], learner.w[k, r], learner.metric[k]
         with np.errstate(all="ignore"):
-            X, dX = _chain.forward(self.rot[k, None], self.shift[k, None], self.tip[k, None], prismatic, theta,
-                                   derivatives=True)
-            image, dimage = _chain.project(self.cams[k, None], X, derivatives=True)
-            J = (dimage @ dX) * self.scale[k][:, None, :, None]  # d v / dθ (k, N, 4, L) in image units
-            f = image * self.scale[k][:, None, :] + self.centre[k][:, None, :]
-            Jp = inverse(J, m[k][:, None, :])  # (k, N, L, 4), in the camera metric
+            f, J = self._images(k, prismatic, theta, jacobian=True)
+            Jp = inverse(J, m)  # (n, L, 4), in the camera metric
             d_theta = (Jp @ (w - f)[..., None])[..., 0]
             size = np.sqrt((d_theta * d_theta).sum(-1, keepdims=True))
             d_theta *= np.minimum(1.0, c.model_step / np.maximum(size, 1e-300))
             d_A = Jp @ (np.eye(4) - J @ A)
-        ok = np.isfinite(d_theta).all(-1) & np.isfinite(d_A).all(axis=(-1, -2)) & nodes[k]
-        learner.theta[k] += np.where(ok[..., None], d_theta, 0.0)
-        learner.A[k] += np.where(ok[..., None, None], d_A, 0.0)
+        ok = np.isfinite(d_theta).all(-1) & np.isfinite(d_A).all(axis=(-1, -2))
+        learner.theta[k, r] += np.where(ok[..., None], d_theta, 0.0)
+        learner.A[k, r] += np.where(ok[..., None, None], d_A, 0.0)
 
-
-    def _images(self, k, prismatic, theta):
-        """What network k's models say the cameras see at theta (len(k), ..., L), in image units."""
+    def _images(self, k, prismatic, theta, jacobian: bool = False):
+        """What the models of networks k (n,) say the cameras see at theta (n, ..., L), in image
+        units; with jacobian, also d v / dθ (n, ..., 4, L)."""
         extra = (None,) * (theta.ndim - 2)
-        X = _chain.forward(self.rot[(k, *extra)], self.shift[(k, *extra)], self.tip[(k, *extra)], prismatic, theta)
-        image = _chain.project(self.cams[(k, *extra)], X)
-        return image * self.scale[(k, *extra)] + self.centre[(k, *extra)]
+        rot, shift, tip, cams = (x[(k, *extra)] for x in (self.rot, self.shift, self.tip, self.cams))
+        scale, centre = self.scale[(k, *extra)], self.centre[(k, *extra)]
+        if not jacobian:
+            return _chain.project(cams, _chain.forward(rot, shift, tip, prismatic, theta)) * scale + centre
+        X, dX = _chain.forward(rot, shift, tip, prismatic, theta, derivatives=True)
+        image, dimage = _chain.project(cams, X, derivatives=True)
+        return image * scale + centre, (dimage @ dX) * scale[..., :, None]
 
-    def _borrow(self, learner, nodes, k, prismatic, typical) -> None:
-        """A node due whose pose the model sees more than `model_stuck` typical gross misses from its
-        w_r takes its best lattice neighbour's pose carried to w_r along that neighbour's map,
-        θ_n + A_n (w_r − w_n), where the model sees that closer to w_r (nodes of one network
-        that started on different branches of the arm — elbow up and down — pull each other
+    def _borrow(self, learner, k, r, prismatic, typical) -> None:
+        """A node due (networks k, nodes r) whose pose the model sees more than `model_stuck` typical
+        gross misses from its w_r takes its best lattice neighbour's pose carried to w_r along that
+        neighbour's map, θ_n + A_n (w_r − w_n), where the model sees that closer to w_r (nodes of one
+        network that started on different branches of the arm — elbow up and down — pull each other
         through step 8's cooperation, and one Gauss-Newton step at a time cannot cross over)."""
-        m = learner.metric[k][:, None, :]
+        m, w = learner.metric[k], learner.w[k, r]
         with np.errstate(all="ignore"):
-            miss = np.sqrt((((self._images(k, prismatic, learner.theta[k]) - learner.w[k]) ** 2) * m).sum(-1))
-            stuck = nodes[k] & (miss > self.config.model_stuck * typical[k][:, None])
+            miss = np.sqrt((((self._images(k, prismatic, learner.theta[k, r]) - w) ** 2) * m).sum(-1))
+            stuck = miss > self.config.model_stuck * typical[k]
         if not stuck.any():
             return
-        near = lattice_neighbours(learner.coords)  # (N, 6), -1 past the lattice's edge
+        k, r, m, w, miss = k[stuck], r[stuck], m[stuck], w[stuck], miss[stuck]
+        near = lattice_neighbours(learner.coords)[r]  # (n, 6), -1 past the lattice's edge
         n = np.maximum(near, 0)
-        w, theta, A = learner.w[k], learner.theta[k], learner.A[k]
-        candidate = theta[:, n] + (A[:, n] @ (w[:, :, None] - w[:, n])[..., None])[..., 0]  # (k, N, 6, L)
+        theta, A, w_n = learner.theta[k[:, None], n], learner.A[k[:, None], n], learner.w[k[:, None], n]
+        candidate = theta + (A @ (w[:, None] - w_n)[..., None])[..., 0]  # (n, 6, L), from the poses before any move
         with np.errstate(all="ignore"):
             seen = self._images(k, prismatic, candidate)
-            cand = np.sqrt((((seen - w[:, :, None]) ** 2) * m[:, :, None]).sum(-1))
-        cand = np.where((near >= 0)[None] & np.isfinite(cand) & np.isfinite(candidate).all(-1), cand, np.inf)
+            cand = np.sqrt((((seen - w[:, None]) ** 2) * m[:, None]).sum(-1))
+        cand = np.where((near >= 0) & np.isfinite(cand) & np.isfinite(candidate).all(-1), cand, np.inf)
         best = cand.argmin(-1)
-        take = stuck & (np.take_along_axis(cand, best[..., None], -1)[..., 0] < miss)
-        chosen = np.take_along_axis(candidate, best[..., None, None], -2)[..., 0, :]
-        learner.theta[k] = np.where(take[..., None], chosen, theta)
+        take = np.take_along_axis(cand, best[:, None], -1)[:, 0] < miss
+        chosen = np.take_along_axis(candidate, best[:, None, None], -2)[:, 0]
+        learner.theta[k[take], r[take]] = chosen[take]
 
 
 def lattice_neighbours(coords: np.ndarray) -> np.ndarray:

@@ -4,7 +4,9 @@
 compiled twin for the common case, used by `Learner.step` when numba is installed (the `fast`
 extra) and the configuration is one it covers (`vmc.model.learner.Learner.kernel_reason` says why not
 otherwise): the lattice input map, ideal pinhole cameras, no fast re-learning, any serial arm, the
-learned null space of a redundant arm included. It takes many steps per call, each network in turn
+learned null space of a redundant arm included, and rapid learning's replays and self-model step
+(vmc.beyond.rapid_kernel: the loops take a `rapid` argument and stop before a step at which a
+network's self-model is to be fitted, which `learn_steps` does in NumPy before going on). It takes many steps per call, each network in turn
 within a step (the networks are independent, so this is exactly lockstep), and agrees with the
 NumPy step to rounding (tests/test_kernel.py): its sine and cosine are fdlibm's polynomials
 (within an ulp of libm's), and it leaves out node updates whose weight is below 2^-53, which
