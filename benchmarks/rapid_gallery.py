@@ -4,7 +4,7 @@
 
 For each arm, `vmc compare default rapid --robot NAME --change none` (the same protocol: its
 automatic scene, an evaluation of 1000 fresh targets every 100 steps): one folder per arm under
---out with its compare.csv and compare.md, and one table (printed, and written to --out/README.md)
+--out with its compare.csv and compare.md, and one table (printed, and written to --out/gallery.md)
 of the movements until the median error after one correction is first at or below 1 % and 0.3 %
 of the work space's longest edge (every seed's in brackets), and the final errors in % of it.
 """
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         lines.append(line)
         print(line, flush=True)
     os.makedirs(a.out, exist_ok=True)
-    with open(os.path.join(a.out, "README.md"), "w") as f:
+    with open(os.path.join(a.out, "gallery.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     return 0
 

@@ -18,12 +18,14 @@ import numpy as np
 
 from vmc import Config, Learner, positioning_error
 from vmc.beyond.rapid import RapidConfig
+from vmc.io.config_file import gallery_config
 from vmc.world.sensors import SensorModel
 
 
 def ideas(arm: str = "arm3") -> dict[str, Config]:
-    """Every idea that still has code, by the name docs/beyond-the-book.md gives it."""
-    base = Config(arm=arm)
+    """Every idea that still has code, by the name docs/beyond-the-book.md gives it (arm: arm3,
+    arm5 or a gallery arm's name, in its automatic scene)."""
+    base = Config(arm=arm) if arm in ("arm3", "arm5") else gallery_config(arm)
     book = base.schedules
     previous = dict(input_knee=700, memory=True, self_model=False, replay=0)  # rapid before the self-model
     chosen = RapidConfig()
@@ -74,7 +76,7 @@ def main(argv=None) -> int:
     p.add_argument("--targets", type=int, default=1000)
     p.add_argument("--only", nargs="*", help="ideas whose name contains one of these")
     p.add_argument("--out", help="also write the table (Markdown) to this file")
-    p.add_argument("--arm", default="arm3", help="arm3 or arm5")
+    p.add_argument("--arm", default="arm3", help="arm3, arm5 or a gallery arm (vmc robots lists them)")
     a = p.parse_args(argv)
     steps = [int(x) for x in a.steps.split(",")]
     lines = [f"`python benchmarks/rapid_ideas.py {' '.join(argv if argv is not None else sys.argv[1:])}`", "",

@@ -17,9 +17,11 @@ camera metric; for a redundant arm this keeps A_r's null-space part). Which node
 refit; else those whose pose and map the book's step 8 moved by at least `model_dirty` of their way
 towards the winner's estimates, or whose w_r the input map (and the replayed targets) moved by
 `model_drift` of the network's typical gross miss, since they last moved onto the model; and
-`model_sweep`'s share of all in turn, so that every node does again within that many steps. (Moving
-every node every step costs 60 µs a step for 336 nodes; these are some 10-20 a step after the first
-hundred.)
+`model_sweep`'s share of all in turn, so that every node does again within that many steps. (Every
+node every step learns the same — benchmarks/rapid_ideas.py — with all nodes' work in every step;
+these are a few dozen a step once step 8's neighbourhood has narrowed.) A due node the model sees
+more than `model_stuck` typical gross misses from its w_r first takes its best lattice neighbour's
+pose carried to it (`_borrow`).
 
 The fit. The last `model_moves` seen moves are kept (commanded angles and images). A model is
 fitted when the moves seen since it started have grown by `model_growth` (a quarter; at least 4

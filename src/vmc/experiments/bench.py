@@ -225,17 +225,20 @@ def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
 
 def _compile_times() -> dict[str, float]:
     """First learning step of a fresh process with an empty numba cache (compiling) and with the
-    cache filled by it (loading), 3- and 5-joint arms: wall seconds, numba's import included."""
+    cache filled by it (loading), 3- and 5-joint arms and a rapid learner (its loops and the
+    self-model's step: vmc.beyond.rapid_kernel): wall seconds, numba's import included."""
     code = ("import time, sys; t = time.perf_counter(); from vmc.model.config import Config; from vmc.model.learner import Learner; "
-            "a = Learner(Config()); b = Learner(Config(arm='arm5')); t0 = time.perf_counter(); a.step(1); "
+            "from vmc.beyond.rapid import RapidConfig; "
+            "a = Learner(Config()); b = Learner(Config(arm='arm5')); c = Learner(Config(rapid=RapidConfig())); "
+            "t0 = time.perf_counter(); a.step(1); "
             "from vmc.model.evaluation import positioning_error; positioning_error(a, 10); t1 = time.perf_counter(); "
-            "b.step(1); print(t1 - t0, time.perf_counter() - t1)")
+            "b.step(1); t2 = time.perf_counter(); c.step(1); print(t1 - t0, t2 - t1, time.perf_counter() - t2)")
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", NUMBA_CACHE_DIR=cache)
         for label in ("compile", "cached"):
             text = subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True, text=True).stdout
-            out[f"{label}_arm3"], out[f"{label}_arm5"] = map(float, text.split())
+            out[f"{label}_arm3"], out[f"{label}_arm5"], out[f"{label}_rapid"] = map(float, text.split())
     return out
 
 
@@ -292,6 +295,7 @@ def report(r: dict[str, float]) -> str:
             row("first step + evaluation of a process, empty numba cache, wall (s)", r["compile_arm3"], 1,
                 r["cached_arm3"], "cache filled"),
             row("  then the 5-joint arm's first step (s)", r["compile_arm5"], 1, r["cached_arm5"], "cache filled"),
+            row("  then a rapid learner's first step (s)", r["compile_rapid"], 1, r["cached_rapid"], "cache filled"),
         ]
     lines += ["", f"1 network: {1 / r['step_1']:,.0f} steps/s; 8 networks: {8 / r['step_8']:,.0f} network-steps/s; "
                   f"the plain NumPy reference: {1 / r['step_plain']:,.0f} steps/s"]
