@@ -27,10 +27,11 @@ The fit. The last `model_moves` seen moves are kept (commanded angles and images
 fitted when the moves seen since it started have grown by `model_growth` (a quarter; at least 4
 moves) since its last fit: Levenberg-Marquardt on their image errors from the last fit's numbers,
 so the fit grows with the data (with image noise, more moves average more of it away), ever more
-rarely (some 20 fits in 10 000 steps).
-The first fit starts from a random chain (vmc.beyond.chain.start, each network from its own
-generator). The fit's mean squared error per image coordinate, over the degrees of freedom left
-(n_free), is the image noise it measures: the trust test and the check below scale with it.
+rarely (some 30 fits in 10 000 steps). The first fit starts from random chains
+(vmc.beyond.chain.fit_afresh: up to three, each network from its own generator), and so does
+every refit while the model is not trusted, the best fit kept. The fit's mean squared error per
+image coordinate, over the degrees of freedom left (n_free), is the image noise it measures: the
+trust test and the check below scale with it.
 
 A trusted model that misses a move by more than `model_trust` times the network's miss and
 `model_noise_fail` times that noise has seen a change of the arm or a camera: it forgets its moves
@@ -83,16 +84,15 @@ class SelfModel:
     chain and cameras (NaN before the first fit); has_model (K,) fitted to the moves since it last
     started afresh (its numbers are kept when it does, for the next fit to start from); noise (K,)
     the image noise the last fit measured (per normalised coordinate; 0 until measured);
-    moves_theta (K, B, L),
-    moves_v (K, B, 4) a ring of the last B = model_moves seen moves (images normalised) and
-    moves_count (K,) how many entered it since the model last started afresh; next_fit (K,) the
-    count at which it is fitted next; model_errors (K, 50) its last predictions' misses,
-    checked (K,) how many it made since it started afresh, trusted (K,); stale (K,) refitted since
-    the nodes last moved onto it; dirty (K, N) the weights of step 8 on each node since it last did,
-    drift (K, N) how far its w_r moved since (in the learner's metric); w_before (K, N, 4) or None
-    the nodes' w_r at the start of this step;
+    moves_theta (K, B, L), moves_v (K, B, 4) a ring of the last B = model_moves seen moves (images
+    normalised) and moves_count (K,) how many entered it since the model last started afresh;
+    next_fit (K,) the count at which it is fitted next; model_errors (K, 50) its last predictions'
+    misses, checked (K,) how many it made since it started afresh, trusted (K,); stale (K,)
+    refitted since the nodes last moved onto it; dirty (K, N) the weights of step 8 on each node
+    since it last did, drift (K, N) how far its w_r moved since (in the learner's metric);
+    w_before (K, N, 4) the nodes' w_r at the start of this step (None between steps);
     model_since (K,) the step it last started afresh; restarts [(network, step)] where a trusted
-    model missed; model_rngs one generator per network (the random first chain).
+    model missed; model_rngs one generator per network (the random chains of its fits).
     """
 
     def _init_self_model(self, K: int, N: int, L: int, seeds) -> None:
