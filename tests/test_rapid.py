@@ -271,13 +271,14 @@ def test_with_image_noise_the_model_measures_the_noise_and_is_trusted():
 def test_rapid_reaches_one_percent_within_300_movements_on_8_seeds():
     """8 seeds, 300 movements (a learning step: the gross move and one correction, nothing more).
 
-    Measured (docs/curves/rapid): median 0.00127, worst seed 0.00159 after 300 steps, where vmc's
-    rule is at 0.047; asserted: the median below 0.3 % of the work space (0.0021, asked for by
-    1000 movements), every seed below 1 % (0.007, asked for by 300)."""
+    Measured (docs/curves/arm3-rapid): median 0.00112, worst seed 0.00164 after 300 steps (issue 15's
+    version: 0.00127, 0.00159), where vmc's rule is at 0.047; asserted: the median below 0.3 % of
+    the work space (0.0021, asked for by 1000 movements), every seed below 1 % (0.007, asked for by
+    300) and below 0.5 % (0.0035: twice the worst measured)."""
     learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
     learner.step(300)
     e = positioning_error(learner, 1000, corrections=1)[:, 1]
-    assert np.median(e) < 0.0021 and e.max() < 0.007
+    assert np.median(e) < 0.0021 and e.max() < 0.007 and e.max() < 0.0035
     assert learner.rapid.trusted.all() and not learner.diverged.any()
 
 
@@ -300,8 +301,8 @@ def test_no_false_restart_in_ten_thousand_steps(sensor):
 
 @pytest.mark.slow
 def test_rapid_is_below_a_third_of_a_percent_after_a_thousand_movements():
-    """Measured (8 seeds, 1000 targets; docs/curves/rapid): median 0.00067, worst seed 0.00071 after
-    1000 steps, where vmc's rule is at 0.020 (and first below 1 % after 2200 steps)."""
+    """Measured (8 seeds, 1000 targets; docs/curves/arm3-rapid): median 0.00069, worst seed 0.00085
+    after 1000 steps, where vmc's rule is at 0.020 (and first below 1 % after 2200 steps)."""
     learner = Learner(Config(rapid=RapidConfig(), seeds=tuple(range(8))))
     learner.step(1000)
     e = positioning_error(learner, 1000, corrections=1)[:, 1]
