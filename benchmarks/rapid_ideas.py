@@ -18,12 +18,14 @@ import numpy as np
 
 from vmc import Config, Learner, positioning_error
 from vmc.beyond.rapid import RapidConfig
+from vmc.io.config_file import gallery_config
 from vmc.world.sensors import SensorModel
 
 
 def ideas(arm: str = "arm3") -> dict[str, Config]:
-    """Every idea that still has code, by the name docs/beyond-the-book.md gives it."""
-    base = Config(arm=arm)
+    """Every idea that still has code, by the name docs/beyond-the-book.md gives it (arm: arm3,
+    arm5 or a gallery arm's name, in its automatic scene)."""
+    base = Config(arm=arm) if arm in ("arm3", "arm5") else gallery_config(arm)
     book = base.schedules
     previous = dict(input_knee=700, memory=True, self_model=False, replay=0)  # rapid before the self-model
     chosen = RapidConfig()
@@ -46,6 +48,9 @@ def ideas(arm: str = "arm3") -> dict[str, Config]:
         "chosen, replay 32": rapid(replay=32),
         "chosen, head start 150": rapid(input_knee=150),
         "chosen + pose memory": rapid(memory=True),
+        "chosen, no pose from a lattice neighbour (model_stuck off)": rapid(model_stuck=1e9),
+        "chosen, nodes onto the model only in turn (no dirt, no drift)": rapid(model_dirty=1e9, model_drift=1e9),
+        "chosen, every node onto the model every step": rapid(model_sweep=1),
         "default, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
             sensors=(SensorModel(512, "centroid", 0.3),) * 2),
         "chosen, 512 px cameras, centroid 1/10 px, noise 0.3 px": base.replace(
@@ -71,7 +76,7 @@ def main(argv=None) -> int:
     p.add_argument("--targets", type=int, default=1000)
     p.add_argument("--only", nargs="*", help="ideas whose name contains one of these")
     p.add_argument("--out", help="also write the table (Markdown) to this file")
-    p.add_argument("--arm", default="arm3", help="arm3 or arm5 (on arm5 the self-model is off: vmc.beyond.rapid)")
+    p.add_argument("--arm", default="arm3", help="arm3, arm5 or a gallery arm (vmc robots lists them)")
     a = p.parse_args(argv)
     steps = [int(x) for x in a.steps.split(",")]
     lines = [f"`python benchmarks/rapid_ideas.py {' '.join(argv if argv is not None else sys.argv[1:])}`", "",

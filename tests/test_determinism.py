@@ -18,12 +18,9 @@ from vmc.experiments import variants
 from vmc.experiments.variants import Change, parse_variant, run_variant
 
 NOISE = "sensor:512:centroid:0.3"
-RAPID_SHARED = pytest.mark.xfail(strict=True, reason=(
-    "rapid learning's replays draw from one generator for all networks and as many as the fewest "
-    "kept targets allow (vmc.beyond.rapid); they become per network in the rapid-learning rework"))
 VARIANTS = [
     "default", "book", NOISE, "relearn", "gas:24", f"relearn+{NOISE}", f"gas:24+{NOISE}", f"book+relearn+{NOISE}",
-    pytest.param("rapid", marks=RAPID_SHARED), pytest.param(f"rapid+relearn+{NOISE}", marks=RAPID_SHARED),
+    "rapid", f"rapid+relearn+{NOISE}",
     "rendered",  # pictures, a detector, redrawn targets and each arm's own pose (docs/cameras.md)
 ]
 SEEDS = (0, 1, 2, 3)

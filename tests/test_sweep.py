@@ -25,7 +25,7 @@ from vmc import Config  # noqa: E402
 from vmc.cli import main  # noqa: E402
 from vmc.experiments.sweep import run_sweep  # noqa: E402
 from vmc.experiments.sweep_engines import KILL_ENV, Batcher  # noqa: E402
-from vmc.experiments.sweep_runs import (Protocol, Unit, lockstep_exact, make_units, run_unit,  # noqa: E402
+from vmc.experiments.sweep_runs import (Protocol, Unit, make_units, run_unit,  # noqa: E402
                                         PointResolver)
 from vmc.experiments.sweep_spec import Measures, spec_from_dict  # noqa: E402
 from vmc.experiments.sweep_store import ResultStore, SweepError  # noqa: E402
@@ -214,11 +214,11 @@ def unit_of(config: Config, seeds, change=Change("none", 0)) -> Unit:
 
 @pytest.mark.parametrize("variant, arm", [("default", "arm3"), ("relearn", "arm3"), ("gas:24", "arm3"),
                                           ("sensor:256:centroid", "arm3"), ("sensor:256:centroid:0.3", "arm3"),
-                                          ("relearn+sensor:512:center:0.5", "arm3"), ("default", "arm5")])
+                                          ("relearn+sensor:512:center:0.5", "arm3"), ("default", "arm5"),
+                                          ("rapid", "arm3"), ("rapid+relearn+sensor:512:centroid:0.3", "arm3")])
 def test_a_seed_trained_with_others_is_the_seed_trained_alone(variant, arm):
     """The premise of lockstep units: every measure of every seed, bit for bit."""
     config = parse_variant(variant, Config(arm=arm, lattice_shape=(3, 4, 2)))[1]
-    assert lockstep_exact(config)
     change = Change("extend", 200)
     together = run_unit(unit_of(config, (0, 1, 2), change))
     alone = [run_unit(unit_of(config, (s,), change))[0] for s in (0, 1, 2)]
@@ -226,14 +226,7 @@ def test_a_seed_trained_with_others_is_the_seed_trained_alone(variant, arm):
     assert all(r["status"] == "ok" and np.isfinite(r["error_corr1_final"]) for r in together)
 
 
-def test_rapid_learning_runs_its_seeds_one_by_one():
-    """Its networks draw their replayed targets from one generator: trained together they differ
-    from alone, so the sweep never batches them."""
-    rapid = parse_variant("rapid", Config(lattice_shape=(3, 4, 2)))[1]
-    assert not lockstep_exact(rapid)
-    together = run_unit(unit_of(rapid, (0, 1)))
-    alone = run_unit(unit_of(rapid, (1,)))
-    assert together[1]["error_corr1_final"] != alone[0]["error_corr1_final"]  # why they are not batched
+def test_the_seeds_of_a_point_share_learners_of_up_to_lockstep_networks():
     spec = spec_of("""
         steps = 300
         seeds = 4
@@ -241,8 +234,8 @@ def test_rapid_learning_runs_its_seeds_one_by_one():
         variant = ["default", "rapid"]
     """)
     resolver = PointResolver(spec)
-    units = make_units(resolver.points(), spec.seeds, set(), resolver.protocol, lockstep=8)
-    assert [len(u.keys) for u in units] == [4, 1, 1, 1, 1]
+    assert [len(u.keys) for u in make_units(resolver.points(), spec.seeds, set(), resolver.protocol, lockstep=8)] == [4, 4]
+    assert [len(u.keys) for u in make_units(resolver.points(), spec.seeds, set(), resolver.protocol, lockstep=3)] == [3, 1, 3, 1]
 
 
 def test_a_runs_measures_are_those_of_its_curve():

@@ -13,6 +13,7 @@ the library's own NumPy rule (`Learner.step(kernel=False)`), the 3-joint arm, on
 
 from __future__ import annotations
 
+import copy
 import os
 import subprocess
 import sys
@@ -77,13 +78,15 @@ class _NumpyRule(Learner):
 
 def _rewinder(learner: Learner) -> Callable[[], None]:
     """A function that puts `learner` back in its present state: its maps, clock, counters and
-    training generators (and a redundant arm's learned Jacobians and exploration generators)."""
+    training generators (and a redundant arm's learned Jacobians and exploration generators, and
+    rapid learning's whole state)."""
     arrays = [learner.w, learner.theta, learner.A, learner.guard_count, learner.unseen_count, learner.diverged_at]
     rngs = list(learner.train_rngs)
     if learner.redundancy is not None:
         arrays.append(learner.redundancy.B)
         rngs += learner.redundancy.rngs
     saved, states, t = [a.copy() for a in arrays], [g.bit_generator.state for g in rngs], learner.t
+    rapid = None if learner.rapid is None else copy.deepcopy(vars(learner.rapid))
 
     def rewind():
         for a, b in zip(arrays, saved):
@@ -91,6 +94,8 @@ def _rewinder(learner: Learner) -> Callable[[], None]:
         for g, state in zip(rngs, states):
             g.bit_generator.state = state
         learner.t = t
+        if rapid is not None:
+            vars(learner.rapid).update(copy.deepcopy(rapid))
 
     return rewind
 
@@ -195,6 +200,9 @@ def _measure(quick: bool, compile_time: bool) -> dict[str, float]:
     r["curve_1"] = min(first, _curve(1, curve_steps, _clock)[0])
     r["curve_1_numpy"] = _curve(1, curve_steps, _clock, _NumpyRule)[0]
     r.update(_startup(repeats, quick, one))
+    from .bench_rapid import measure_rapid
+
+    r.update(measure_rapid(quick))
     if compile_time:
         r.update(_compile_times())
     return r
@@ -217,17 +225,20 @@ def _startup(repeats: int, quick: bool, learner: Learner) -> dict[str, float]:
 
 def _compile_times() -> dict[str, float]:
     """First learning step of a fresh process with an empty numba cache (compiling) and with the
-    cache filled by it (loading), 3- and 5-joint arms: wall seconds, numba's import included."""
+    cache filled by it (loading), 3- and 5-joint arms and a rapid learner (its loops and the
+    self-model's step: vmc.beyond.rapid_kernel): wall seconds, numba's import included."""
     code = ("import time, sys; t = time.perf_counter(); from vmc.model.config import Config; from vmc.model.learner import Learner; "
-            "a = Learner(Config()); b = Learner(Config(arm='arm5')); t0 = time.perf_counter(); a.step(1); "
+            "from vmc.beyond.rapid import RapidConfig; "
+            "a = Learner(Config()); b = Learner(Config(arm='arm5')); c = Learner(Config(rapid=RapidConfig())); "
+            "t0 = time.perf_counter(); a.step(1); "
             "from vmc.model.evaluation import positioning_error; positioning_error(a, 10); t1 = time.perf_counter(); "
-            "b.step(1); print(t1 - t0, time.perf_counter() - t1)")
+            "b.step(1); t2 = time.perf_counter(); c.step(1); print(t1 - t0, t2 - t1, time.perf_counter() - t2)")
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", NUMBA_CACHE_DIR=cache)
         for label in ("compile", "cached"):
             text = subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True, text=True).stdout
-            out[f"{label}_arm3"], out[f"{label}_arm5"] = map(float, text.split())
+            out[f"{label}_arm3"], out[f"{label}_arm5"], out[f"{label}_rapid"] = map(float, text.split())
     return out
 
 
@@ -269,6 +280,10 @@ def report(r: dict[str, float]) -> str:
             row(f"learning step, 8 networks, {r['threads']:.0f} threads, wall (µs)", r["step_8_threads"], us,
                 r["step_1_wall"], "1 network, wall"),
         ]
+    if "rapid_1_early" in r:
+        from .bench_rapid import rapid_rows
+
+        lines += rapid_rows(r, row)
     lines += [
         row("`vmc reach --map` as a whole process, wall (s)", r["reach_process"], 1, r["numpy_process"],
             "`python -c 'import numpy'`", "≤ 0.5 s"),
@@ -280,6 +295,7 @@ def report(r: dict[str, float]) -> str:
             row("first step + evaluation of a process, empty numba cache, wall (s)", r["compile_arm3"], 1,
                 r["cached_arm3"], "cache filled"),
             row("  then the 5-joint arm's first step (s)", r["compile_arm5"], 1, r["cached_arm5"], "cache filled"),
+            row("  then a rapid learner's first step (s)", r["compile_rapid"], 1, r["cached_rapid"], "cache filled"),
         ]
     lines += ["", f"1 network: {1 / r['step_1']:,.0f} steps/s; 8 networks: {8 / r['step_8']:,.0f} network-steps/s; "
                   f"the plain NumPy reference: {1 / r['step_plain']:,.0f} steps/s"]

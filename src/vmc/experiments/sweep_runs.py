@@ -6,10 +6,9 @@ and a digest of everything that decides its results. A run is a point with one s
 `<digest>/<seed>`, so a finished run is known by what it is, not by where it stood in the SPEC: a
 grown SPEC (more samples, more seeds) reuses every run it shares with the old one.
 
-`Unit` is what one learner trains: some seeds of one point. Seeds of a point are trained together
-(in lockstep, cheaper than one by one) only where each network is exactly what it would be alone
-(`lockstep_exact`): rapid learning draws all networks' replayed targets from one generator, so a
-rapid point's seeds run one by one. `run_unit` measures every run of a unit into one
+`Unit` is what one learner trains: some seeds of one point, together (in lockstep, cheaper than one
+by one): each network is exactly what it would be alone, whatever the variant (every random draw is
+the network's own: tests/test_determinism.py, tests/test_sweep.py). `run_unit` measures every run of a unit into one
 row of outcomes each (the columns of `measure_columns`); a run that diverges or raises is a row
 with its status and reason, never a lost sweep.
 """
@@ -225,13 +224,6 @@ def _set(data: dict, field: str, value) -> None:
     data[key] = value
 
 
-def lockstep_exact(config: Config) -> bool:
-    """Whether each network of a learner of several seeds is exactly the network of that seed alone:
-    not with rapid learning, whose replayed targets all networks draw from one generator
-    (vmc.beyond.rapid). tests/test_sweep.py checks it, image noise included (each network's own)."""
-    return config.rapid is None
-
-
 @dataclasses.dataclass(frozen=True)
 class Unit:
     """Runs one learner trains: the seeds of `config` (all of one point), each run's key."""
@@ -251,14 +243,14 @@ class Unit:
 
 def make_units(points: list[Point], seeds: tuple[int, ...], done: set[str], protocol: Protocol,
                lockstep: int = 8) -> list[Unit]:
-    """The units of the runs not `done`: seeds of a point in lockstep groups of up to `lockstep`
-    where that is exact, else one by one. Which runs share a learner never changes a result."""
+    """The units of the runs not `done`: seeds of a point in lockstep groups of up to `lockstep`.
+    Which runs share a learner never changes a result."""
     units = []
     for p in points:
         if p.failure:
             continue
         todo = [s for s in seeds if p.key(s) not in done]
-        size = max(1, lockstep) if lockstep_exact(p.config) else 1
+        size = max(1, lockstep)
         for i in range(0, len(todo), size):
             group = todo[i:i + size]
             units.append(Unit(len(units), p.index, p.config.with_seeds(group), p.change, protocol,

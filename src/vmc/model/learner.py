@@ -23,7 +23,7 @@ from .guards import guard, guarded_dv2, redrawn, trust_region
 from .initial import initial_state
 from .lattice import lattice_coordinates, neighbourhood, squared_lattice_distances
 from ..beyond.neural_gas import NeuralGas
-from ..beyond.rapid import PoseMemory
+from ..beyond.rapid import RapidLearning
 from ..beyond.relearn import ReLearner
 from ..core.threads import one_blas_thread
 from .redundant import NullSpaceResolver, midrange
@@ -171,11 +171,11 @@ class Learner:
                 np.zeros((self.K, self.N, self.L, 4))
         # Redundant arm (L > 3): the learned null-space corrections of vmc.model.redundant, if enabled.
         self.redundancy = None
-        # Rapid learning (vmc.beyond.rapid): shorter schedules and the pose memory, if configured.
+        # Rapid learning (vmc.beyond.rapid): a head start, replays and a self-model, if configured.
         self.rapid = None
         if config.rapid is not None:
             self.config = config.replace(schedules=config.rapid.schedules(config.schedules))
-            self.rapid = PoseMemory(config.rapid, self.K, self.N, self.L)
+            self.rapid = RapidLearning(config.rapid, self.K, self.N, self.L, config.seeds)
         # Beyond the book: the neural-gas input map and fast re-learning, if configured.
         self.gas = NeuralGas(config.gas, self.N, self.config.schedules.eps.t_max) if config.input_map == "gas" else None
         self.relearn = ReLearner(config.relearn, self.K, self.L) if config.relearn is not None else None
@@ -210,8 +210,8 @@ class Learner:
             return "the neural-gas input map is not compiled"
         if self.relearn is not None:
             return "fast re-learning is not compiled"
-        if self.rapid is not None:
-            return "rapid learning is not compiled"
+        if self.rapid is not None and not self.rapid.compiled(self):
+            return "rapid learning's pose memory is not compiled (it is where the self-model is off)"
         if not all(type(g) is np.random.Generator for g in self.train_rngs):
             return "the training targets come from custom generators"
         if not all(a.flags.c_contiguous for a in (self.w, self.theta, self.A)) or (
@@ -257,6 +257,8 @@ class Learner:
 
     def _step(self, x: np.ndarray | None = None) -> None:
         k, m, world = self._k, self.metric, self.world  # m: the camera-space metric M (K, 4)
+        if self.rapid is not None:
+            self.rapid.before_step(self)  # beyond the book (vmc.beyond.rapid): the self-model's fits due
         # 1. A random target in the work space (per network, from its own generator).
         # 2. The cameras see it: u = (u1, u2), the arm standing where its last move left it. A target
         #    a camera does not see (the arm hides it) is drawn again (docs/model.md §3).
@@ -310,8 +312,9 @@ class Learner:
             # winner's increments θ* - θ_s and A* - A_s on to its neighbours for a while.
             self.relearn.after_step(self, move, theta_star - theta_s, A_star - A_s)
         if self.rapid is not None:
-            # Beyond the book (vmc.beyond.rapid): every node's θ_r learns from the moves seen near it.
-            self.rapid.after_step(self, move)
+            # Beyond the book (vmc.beyond.rapid): replayed targets, and the nodes' θ_r and A_r onto the
+            # self-model (h_θ: how far step 8 moved each node's).
+            self.rapid.after_step(self, move, h_theta)
         self.t += 1
         self.last = move
         self._stand(move)
