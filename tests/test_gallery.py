@@ -56,6 +56,19 @@ def test_a_flange_arm_learns_and_extends_its_tool_from_the_command_line(capsys, 
     assert sum(",True," in r or ",1," in r for r in rows[1:]) >= 1  # rows after the extension
 
 
+def test_the_so100_extends_by_a_share_of_its_reach(tmp_path):
+    """`vmc curve --robot so100 --extend-at` lengthens the SO-100 by the book's share of its reach,
+    not by the book arm's 0.05 (a fifth of its box)."""
+    from vmc.cli import build_parser, config_from_args
+    from vmc.world.scene import auto_extension, horizontal_reach
+
+    args = build_parser().parse_args(["curve", "--robot", "so100", "--extend-at", "20", "--out", str(tmp_path)])
+    config = config_from_args(args, (0,))
+    arm = ArmModel.from_urdf(config.arm, config.ee_link)
+    assert config.extension == auto_extension(arm) < 0.05
+    assert config.extension / horizontal_reach(arm) == pytest.approx(0.05 / 0.64, rel=2e-3)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["talos_left_arm", "tiago_arm", "so100"])
 def test_humanoid_and_small_arms_get_an_auto_scene_their_init_accepts(name):

@@ -90,6 +90,30 @@ def test_auto_scene_fits_the_arm(slider, scene):
     assert box.low[0] > 0.05 and 0.2 < box.length < 0.7
 
 
+def test_the_extension_scales_with_the_reach_in_an_automatic_scene(slider, tmp_path):
+    """The book's 0.05 for the book's arm; for another arm the same share of its reach (0.05 / 0.64),
+    unless given (a flag, a TOML key)."""
+    from vmc.cli import build_parser, config_from_args
+    from vmc.io.config_file import load_config, with_auto_scene
+    from vmc.world.scene import auto_extension, horizontal_reach
+
+    assert auto_extension(ArmModel.from_urdf("arm3")) == 0.05
+    arm = ArmModel.from_urdf(slider, "tool")
+    share = auto_extension(arm) / horizontal_reach(arm)
+    assert share == pytest.approx(0.05 / 0.64, rel=2e-3) and auto_extension(arm) != 0.05
+    config = with_auto_scene(Config(arm=str(slider), ee_link="tool"))
+    assert config.extension == auto_extension(arm)
+    assert with_auto_scene(Config(arm=str(slider), ee_link="tool", extension=0.02), keep_extension=True).extension == 0.02
+    parse = lambda *flags: config_from_args(build_parser().parse_args(  # noqa: E731
+        ["curve", "--out", str(tmp_path), "--urdf", str(slider), "--ee-link", "tool", "--auto-scene", *flags]), (0,))
+    assert parse().extension == auto_extension(arm) and parse("--extension", "0.03").extension == 0.03
+    toml = tmp_path / "slider.toml"
+    toml.write_text(f'[arm]\nurdf = "{slider}"\nee_link = "tool"\n[scene]\nauto = true\n')
+    assert load_config(toml).extension == auto_extension(arm)
+    toml.write_text(f'[arm]\nurdf = "{slider}"\nee_link = "tool"\nextension = 0.04\n[scene]\nauto = true\n')
+    assert load_config(toml).extension == 0.04
+
+
 def test_auto_scene_of_the_book_arm_is_the_book_scene():
     box, cameras = auto_scene(ArmModel.from_urdf("arm3"))
     np.testing.assert_allclose(box.low, WorkSpace().low, atol=2e-3)

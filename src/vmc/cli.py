@@ -183,8 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lengthen the last segment after T steps, measuring just before and after; 0: never "
                         "(default 7000 when the run is that long, else never)")
     c.add_argument("--no-extend", action="store_true", help="never lengthen the last segment")
-    c.add_argument("--extension", type=_float, default=0.05, metavar="D",
-                   help="how much the last segment is lengthened (default 0.05)")
+    c.add_argument("--extension", type=_float, default=None, metavar="D",
+                   help="how much the last segment is lengthened (default 0.05, the book's; in an automatic "
+                        "scene the same share of the arm's reach)")
     c.add_argument("--eval-every", type=_int_at_least(1), default=100, metavar="T",
                    help="steps between evaluations (default 100)")
     c.add_argument("--eval-targets", type=_int_at_least(1), default=1000, metavar="M",
@@ -310,7 +311,7 @@ def config_from_args(args, seeds: tuple[int, ...]):
                         theta_high=args.theta_high),
         metric="euclidean" if book else args.metric,
         max_theta_step=step,
-        extension=getattr(args, "extension", 0.05),
+        extension=0.05 if getattr(args, "extension", None) is None else args.extension,
         null_space="none" if book else args.null_space,
         null_space_explore=args.null_space_explore,
         midrange_gain=args.midrange_gain,
@@ -340,7 +341,7 @@ _FLAG_FIELDS = {
     "arm": (("arm", "arm3"),), "ee_link": (("ee_link", "end_effector"),), "lattice_shape": (("lattice", (7, 12, 4)),),
     "init": (("init", "workspace"), ("a_range", None), ("theta_low", None), ("theta_high", None), ("book", False)),
     "metric": (("metric", "balanced"), ("book", False)), "max_theta_step": (("max_theta_step", 0.5), ("book", False)),
-    "extension": (("extension", 0.05),),
+    "extension": (("extension", None),),
 }
 
 
@@ -358,7 +359,7 @@ def _with_scene(config, args, schedule_values: dict):
                                auto=True if args.auto_scene else None, seeds=None if default_seeds else config.seeds,
                                default_seeds=config.seeds)
     if args.auto_scene:
-        config = with_auto_scene(config)
+        config = with_auto_scene(config, keep_extension=getattr(args, "extension", None) is not None)
         check_config(config, "--auto-scene", reach=False, names=FLAG_NAMES)
     else:  # joint counts, extension; and the book's scene may not suit another arm: say so
         check_config(config, f"arm {os.path.basename(str(config.arm))}", names=FLAG_NAMES,

@@ -4,7 +4,8 @@ The file has up to nine tables; every key is optional and defaults to the book's
 (docs/model.md §1-4). Unknown tables or keys are refused, so a misspelt key never goes unnoticed.
 
     [arm]        urdf (a name in robots/ or a path, relative to this file), ee_link, extension
-    [scene]      auto (derive box and cameras from the arm's reach), workspace = {low, high},
+    [scene]      auto (derive box, cameras and, unless [arm] gives it, the extension from the arm's
+                 reach), workspace = {low, high},
                  camera1 / camera2 = {position, look_at, focal_length, up}
     [lattice]    shape = [7, 12, 4]
     [schedules]  t_max, eps / eps_out / sigma / sigma_out = {initial, final[, t_max]}
@@ -41,7 +42,7 @@ from ..beyond.neural_gas import GasConfig
 from ..beyond.relearn import RelearnConfig
 from ..core.schedules import SCHEDULE_NAMES
 from ..world.sensors import SensorModel
-from ..world.scene import auto_scene, check_init, check_scene
+from ..world.scene import auto_extension, auto_scene, check_init, check_scene
 from ..world import gallery
 from ..world.robot import ArmModel, RobotModelError
 
@@ -293,6 +294,8 @@ def config_from_dict(data: dict, *, source: str = "config", base_dir: str | os.P
         workspace = workspace if "workspace" in scene else auto_box
         cameras = StereoPair(tuple(given if f"camera{i + 1}" in scene else derived for i, (given, derived)
                                    in enumerate(zip(cameras.cameras, auto_cameras.cameras))))
+        if "extension" not in arm:  # the book's 0.05, scaled like its box
+            changes["extension"] = auto_extension(arm_model)
     config = _build(f, "config", Config, workspace=workspace, cameras=cameras, **changes)
     if check_scene:
         check_config(config, source, arm=arm_model, reach=not (auto and "workspace" not in scene))
@@ -330,11 +333,14 @@ def check_config(config: Config, source: str = "config", *, arm: ArmModel | None
         raise ConfigError(f"{source}: {exc}") from None
 
 
-def with_auto_scene(config: Config) -> Config:
-    """`config` with the work space and cameras derived from its arm's reach (`auto_scene`)."""
+def with_auto_scene(config: Config, keep_extension: bool = False) -> Config:
+    """`config` with the work space and cameras derived from its arm's reach (`auto_scene`), and the
+    extension of its last segment too (`auto_extension`: the book's 0.05 scaled by the same reach)
+    unless `keep_extension` (one given on the command line or in a file)."""
     arm = _load_arm(_Fields("--auto-scene"), config.arm, config.ee_link, None)
     workspace, cameras = auto_scene(arm, n_nodes=config.n_nodes)
-    return config.replace(workspace=workspace, cameras=cameras)
+    extension = config.extension if keep_extension else auto_extension(arm)
+    return config.replace(workspace=workspace, cameras=cameras, extension=extension)
 
 
 def merge_with_file(path: str | os.PathLike, overrides: dict, *, schedule_values: dict | None = None,
@@ -357,10 +363,16 @@ def merge_with_file(path: str | os.PathLike, overrides: dict, *, schedule_values
                                     s.t_max if t_max is None else t_max, name)
         sch = Schedules(**fields)
     config = config.replace(schedules=sch, **overrides)
-    if auto and ({"arm", "ee_link"} & set(overrides)):
-        config = with_auto_scene(config)  # the scene of the arm given on the command line
+    if auto and ({"arm", "ee_link"} & set(overrides)):  # the scene of the arm given on the command line
+        config = with_auto_scene(config, keep_extension="extension" in overrides or _file_has(path, "arm", "extension"))
     check_config(config, Path(path).name, names=FLAG_NAMES if overrides else TOML_NAMES)
     return config
+
+
+def _file_has(path: str | os.PathLike, table: str, key: str) -> bool:
+    """Whether the (already checked) TOML file at `path` sets `key` in `table`."""
+    section = tomllib.loads(_config_text(Path(path))).get(table)
+    return isinstance(section, dict) and key in section
 
 
 check_scene_fn = check_scene  # `check_scene` is also a keyword argument above
@@ -546,11 +558,13 @@ def config_to_toml(config: Config) -> str:
 
 
 def gallery_config(name: str, **fields):
-    """The Config of gallery arm `name` in its automatic scene (other Config fields as given)."""
+    """The Config of gallery arm `name` in its automatic scene, its extension scaled with it unless
+    `fields` give one (other Config fields as given)."""
     from ..model.config import Config
     from ..io.config_file import FLAG_NAMES, check_config, with_auto_scene
 
     entry = gallery.robot(name)
-    config = with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields))
+    config = with_auto_scene(Config(arm=str(entry.path), ee_link=entry.ee_link, **fields),
+                             keep_extension="extension" in fields)
     check_config(config, f"robot {name}", reach=False, names=FLAG_NAMES)  # the auto scene guarantees reach
     return config

@@ -9,6 +9,7 @@ to derive one (`auto_scene`); the learner itself never calls them.
   reach, a camera that cannot see it, or two cameras that cannot tell depth.
 - `auto_scene(arm)`: the book's box and cameras (docs/model.md §1), scaled to the arm's reach and moved
   to its base, shrunk until the arm reaches all of the box.
+- `auto_extension(arm)`: the book's extension of the last segment (0.05), scaled by the same reach.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from .robot import ArmModel
 BOOK_WORKSPACE = WorkSpace()
 # The book arm's horizontal reach from its base axis (segments 2 and 3: 0.31 + 0.33).
 BOOK_REACH = 0.64
+# How much the book lengthens its arm's last segment (docs/model.md §1): 7.8 % of BOOK_REACH.
+BOOK_EXTENSION = 0.05
 # A box point counts as reached within this fraction of the box's longest edge.
 REACH_TOLERANCE = 1e-3
 # A scene is refused when more than this fraction of the box is out of reach.
@@ -169,6 +172,15 @@ def horizontal_reach(arm: ArmModel, samples: int = 20_000) -> float:
     """The largest horizontal distance of the end effector from the base's vertical axis."""
     ends = arm.forward(random_poses(arm, samples, np.random.default_rng(2)))
     return float(np.linalg.norm((ends - base_point(arm))[:, :2], axis=-1).max())
+
+
+def auto_extension(arm: ArmModel) -> float:
+    """The book's extension (0.05) as the same share of `arm`'s horizontal reach (0.05 / 0.64): what
+    "extend the last segment" adds in an automatic scene, which scales the book's box by that reach
+    too. The book's 0.05 on a 0.25-reach SO-100 would be a fifth of its box; this is as visible a
+    change to the learner as the book's. Three significant figures (the book's arm: 0.05)."""
+    value = BOOK_EXTENSION * horizontal_reach(arm) / BOOK_REACH
+    return float(f"{value:.3g}")
 
 
 # Where auto_scene looks for the box centre, in units of the book scale from the base: the book's
