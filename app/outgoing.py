@@ -10,8 +10,9 @@ tab, broadcast or to one client, and any recording) becomes bytes, and looks at 
 - numbers (in props, updates, tuples, dicts, numpy arrays) that are NaN, infinite or beyond
   ±`LIMIT` (or beyond the array's float type, e.g. a float16 point cloud) are replaced by 0 (NaN)
   or the nearest of ±`LIMIT`; whole numbers beyond 64 bits (which msgpack cannot encode) likewise;
-- uPlot data keep NaN, which there means "no point" (a gap; it travels as binary, never as JSON),
-  and get NaN for the other non-finite values;
+- uPlot data keep +inf, which there means "no point" (a gap, which uPlot leaves out: a NaN in a
+  line it draws as a fall to the bottom; binary, never JSON), and get +inf for the other
+  non-finite or too large values;
 - a glTF whose JSON holds a non-finite number is replaced by an empty glTF (that mesh is not drawn).
 
 A message that needs nothing is passed on as it is (no copy); one that needs a repair is copied,
@@ -78,11 +79,11 @@ class _Repair:
         self.plot_data = plot_data  # a message of a uPlot element: its "data" are the plot's
 
     def number(self, x: float, plot: bool):
-        if (math.isfinite(x) and abs(x) <= LIMIT) or (plot and math.isnan(x)):
+        if (math.isfinite(x) and abs(x) <= LIMIT) or (plot and x == math.inf):
             return x
         self.count += 1
         if plot:
-            return math.nan
+            return math.inf
         return 0.0 if math.isnan(x) else math.copysign(LIMIT, x)
 
     def array(self, a: np.ndarray, plot: bool) -> np.ndarray:
@@ -95,13 +96,13 @@ class _Repair:
         with np.errstate(invalid="ignore"):
             bad = ~(np.abs(a) <= limit)  # NaN, ±inf, too large
         if plot:
-            bad &= ~np.isnan(a)  # NaN is a gap in a plot
+            bad &= a != np.inf  # +inf is a gap in a plot
         if not bad.any():
             return a
         self.count += 1
         if plot:
             out = a.copy()
-            out[bad] = np.nan
+            out[bad] = np.inf
             return out
         return np.nan_to_num(a, nan=0.0, posinf=limit, neginf=-limit).clip(-limit, limit)
 

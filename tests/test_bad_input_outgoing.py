@@ -66,7 +66,7 @@ class Tab:
                     self.arrays.append((m["type"], array))
 
     def problems(self) -> list[str]:
-        """Every number received that is not finite or beyond LIMIT (a uPlot's NaN gaps aside)."""
+        """Every number received that is not finite or beyond LIMIT (a uPlot's +inf gaps aside)."""
         out = []
         with self.lock:
             for m in self.messages:
@@ -76,7 +76,7 @@ class Tab:
                 if a.dtype.kind == "f":
                     bad = ~(np.abs(a.astype(float)) <= LIMIT)
                     if "Uplot" in kind or kind == "GuiUpdateMessage":
-                        bad &= ~np.isnan(a)
+                        bad &= a != np.inf
                     out += [f"{kind}: array {a[bad][:3]}"] if bad.any() else []
         return out
 
@@ -149,7 +149,8 @@ def test_values_written_past_the_app_writers_are_sent_finite(app):
         assert glbs == [EMPTY_GLB]  # that mesh is not drawn
         plots = [a for kind, a in tab.arrays if kind in ("GuiUplotMessage", "GuiUpdateMessage") and len(a) == 3
                  and a.dtype.kind == "f" and a[1] == 2.0]
-        assert plots and np.isnan(plots[-1][0]) and np.isnan(plots[-1][2])  # inf: a gap, as NaN already was
+        # a gap in a plot is +inf (uPlot leaves it out; a NaN it would draw as a fall to the bottom)
+        assert plots and plots[-1][0] == np.inf and plots[-1][2] == np.inf
     finally:
         tab.close()
     assert app.outgoing.replaced - before >= 6
