@@ -6,7 +6,8 @@ session through two callbacks given at construction:
 
     on_state(state, news, why)   a state published by the run under way (vmc.io.maps.live_state,
                                  or None), what happened since the last (evaluations, changes: see
-                                 app/trainer.py), and why it was sent: "tick", "stop", "paused", "error: ..."
+                                 app/trainer.py), and why it was sent: "tick", "stop", "paused", "error: ...",
+                                 or "note: ..." (no state: why the run has not started yet)
     on_fallback(reason)    no learner process from now on: the session trains in its own
 
 A run's messages after it has ended (a newer run, a new network) are dropped here.
@@ -121,7 +122,7 @@ class LearnerLink:
         if kind != "state" or msg[1] != self._active:
             return  # "loaded", or a state of a run that has ended since
         _, _, state, news, why = msg
-        if why != "tick":
+        if why != "tick" and not why.startswith("note: "):  # a note comes before the run's first states
             self._active = None
         self._on_state(state, news, why)
 

@@ -50,6 +50,7 @@ class Learning:
     def _follow(self) -> None:
         """Keep a run going in the learner process and the mirror up to date with it."""
         if not self._link.started:
+            self._note = "the learner process starts"  # about a second (its imports)
             self._link.start(self._lock, lambda: not self._stop.is_set())
         with self._lock:
             if self._running and not self._link.running and self._link.enabled and self._link.started:
@@ -74,10 +75,11 @@ class Learning:
         if error is not None:
             self._message = f"learning stopped: {error}"
         elif plan.name == "book" and self.learner.t >= plan.steps:
-            self._message = "book run done: " + self.history.summary(plan.quoted)
+            book = f" (the book, Fig. {self._book_scene}: ≈ 0.0004 after 2 at 6000)" if self._book_scene else ""
+            self._message = "book run done: " + self.history.summary(plan.quoted) + book
         elif plan.steps is None and self.learner.t == self._schedules.end_step:
             self._message = (f"reached t_max = {self.learner.t}: paused. Run keeps going past it "
-                             f"(the schedules hold their final values)")
+                             f"(the schedules hold their final values), until Pause")
         else:
             self._message = f"paused at step {self.learner.t}, as planned"
         if error is not None or (plan.steps is not None and self.learner.t >= plan.steps):
@@ -96,6 +98,7 @@ class Learning:
 
     def _after_steps(self, k: int = 1) -> None:
         self._total += k
+        self._note = ""  # the run has started, whatever held it up
         now = time.perf_counter()
         self._done.append((now, self._total))
         # Kept by age, not by count: states come 20 to some hundred times a second (evaluations,

@@ -32,21 +32,24 @@ import collections
 import contextlib
 import sys
 import threading
+import time
 
 import numpy as np
 
-from vmc import Config, ConfigError, Learner, Schedules
+from vmc import Config, ConfigError, Learner, Schedules, WorkSpace
+from vmc.world.cameras import BOOK_CAMERAS
 from vmc.experiments.protocol import Driver, Plan, Throttle
 from vmc.io.config_file import gallery_config
 from vmc.io.maps import set_live_state
 from vmc.world.gallery import available as gallery_available
+from vmc.world.scene import horizontal_reach
 
 from .commands.arm import ArmCommands
 from .commands.cameras import CameraCommands
 from .commands.maps import MapCommands
 from .commands.network import NetworkCommands
 from .commands.reach import ReachCommands
-from .commands.run import RunCommands
+from .commands.run import DEMO_SPEED, RunCommands, check_speed
 from .commands.schedules import ScheduleCommands
 from .history import ErrorHistory
 from .learner_link import LearnerLink
@@ -65,9 +68,11 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
 
     def __init__(self, robot: str = "arm3", seed: int = 0, *, robots: dict[str, Config] | None = None,
                  eval_every: int = 100, eval_targets: int = 1000, batch_seconds: float = 0.01,
-                 process: bool = True):
+                 process: bool = True, speed: float | None = DEMO_SPEED):
         """`robots` adds choices to the bundled arms: name -> Config (arm, scene, lattice, schedules);
-        `process=False` trains in this process (a thread) instead of a learner process."""
+        `process=False` trains in this process (a thread) instead of a learner process; `speed`:
+        learning steps per second while running (DEMO_SPEED, the book's 10 000 in about a minute, a
+        pace a person can watch; None: as fast as it goes)."""
         if eval_every < 1 or eval_targets < 1:
             raise ValueError(f"eval_every and eval_targets must be >= 1, got {eval_every}, {eval_targets}")
         self.eval_every, self.eval_targets, self.batch_seconds = eval_every, eval_targets, batch_seconds
@@ -83,13 +88,19 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
         self._schedules = self._config(robot).schedules
         self._options = Options.of(self._config(robot))
         self._running = False
-        self._speed: float | None = None
+        self._speed: float | None = check_speed(speed)
         self._done = collections.deque()  # (time, steps taken in total) over the rate's window
         self._throttle = Throttle(EVAL_PERIOD)
         self._driver: Driver | None = None  # trains self.learner by its plan (vmc.experiments.protocol)
         self._total = 0
         self._generation = self._arm_version = 0
-        self._message = ""
+        # (message id, message, when): every message is news, a repeated one too; the message line
+        # shows the newest of this, the reach feedback and the panel's own (app/panel.py)
+        self._said = (0, "", time.monotonic())
+        self._reach_at = 0.0  # when the reach target last changed
+        self._note = ""  # why a run has not started yet, from the learner process
+        self._previous = None  # (label, history arrays) of the network replaced last
+        self._reach_of = (None, 0.0)  # (arm, its horizontal reach), see _arm_reach
         self._reach_target: np.ndarray | None = None
         self._trace = None  # (PathTrace, start time) while "Trace the diagonal" plays
         self._install(self._build(robot, seed), robot, seed)
@@ -115,10 +126,30 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
         config = self._config(robot).replace(seeds=(seed,), schedules=schedules, **self._options.changes())
         return Learner(config)
 
+    @property
+    def message_id(self) -> int:
+        """The number of the session's latest message (each message, a repeated one too, has its own)."""
+        return self._said[0]
+
+    @property
+    def _message(self) -> str:
+        """The message line's text from the session; assigning it says it anew (a new id)."""
+        return self._said[1]
+
+    @_message.setter
+    def _message(self, text: str) -> None:
+        self._said = (self._said[0] + 1, text, time.monotonic())
+
     def _install(self, learner: Learner, robot: str, seed: int) -> None:
-        """Make `learner` current (lock held or during __init__)."""
+        """Make `learner` current (lock held or during __init__); the curve of the network it
+        replaces stays on the plot, faint, for comparison."""
+        old = getattr(self, "history", None)
+        if old is not None and len(old.arrays()[0]) >= 2:
+            self._previous = (previous_label(self.robot, self.seed, self._network, describe_config(learner.config)),
+                              old.arrays())
         self.learner, self.robot, self.seed = learner, robot, int(seed)
         self._network = describe_config(learner.config)
+        self._book_scene = book_figure(robot, learner.config)
         self.history = ErrorHistory()
         # Alarms of fast re-learning (vmc.beyond.relearn) already in the network are not news.
         self._alarms_seen = 0 if learner.relearn is None else len(learner.relearn.alarms)
@@ -147,10 +178,10 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
             lrn = self.learner
             reach = self._reach() if self._reach_target is not None else None
             pose = target = gross = final = winner = target_u = seen_gross = seen_final = None
-            path = path_targets = None
+            path = path_targets = trace_point = None
             trace = self._tracing()
             if trace is not None:
-                (trace, i), path, path_targets = trace, trace[0].positions, trace[0].targets
+                (trace, i), path, path_targets, trace_point = trace, trace[0].positions, trace[0].targets, trace[1]
                 pose, target, final, winner = trace.thetas[i], trace.targets[i], trace.positions[i], int(trace.winners[i])
                 target_u, seen_final = lrn.world.look(target), lrn.world.look(final)
             elif reach is not None:
@@ -172,12 +203,25 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
                 schedules=self._schedules, schedule_values=lrn.schedule_values(),
                 running=self._running, speed=self._speed, rate=self._rate(),
                 extended=lrn.extended, book=self._driver.plan.name == "book", message=self._message,
+                message_id=self._said[0], message_at=self._said[2], reach_at=self._reach_at,
+                trace_point=trace_point, note=self._note if self._running else "",
+                reach_target=None if self._reach_target is None else self._reach_target.copy(),
+                book_scene=self._book_scene, previous=self._previous, base_arm=world.base_arm,
                 path=path, path_targets=path_targets,
                 cameras=world.cameras, workspace=lrn.config.workspace, lattice_shape=tuple(lrn.config.lattice_shape),
                 input_map=lrn.config.input_map, cameras_moved=bool(getattr(world, "cameras_moved", False)),
                 robots=self.robots, options=self._options,
                 network=self._network,
             )
+
+    @property
+    def _arm_reach(self) -> float:
+        """The arm's horizontal reach from its base axis (vmc.world.scene), once per arm: the unit of
+        the extension's share in the message line."""
+        arm = self.learner.world.base_arm
+        if self._reach_of[0] is not arm:
+            self._reach_of = (arm, horizontal_reach(arm))
+        return self._reach_of[1]
 
     @property
     def trainer_pid(self) -> int | None:
@@ -210,6 +254,10 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
 
     def _on_state(self, state, news: list, why: str) -> None:
         """Apply a state the learner process published, with its evaluations and changes (lock held)."""
+        if why.startswith("note: "):  # not a state: why the run has not started yet
+            self._note = why[len("note: "):]
+            return
+        self._note = ""
         if state is not None:
             set_live_state(self.learner, state)
         for item in news:
@@ -229,6 +277,7 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
 
     def _on_fallback(self, reason: str) -> None:
         """No learner process from now on: the session's thread trains here (lock held)."""
+        self._note = ""
         self._message = f"training in the app's own process ({reason})"
 
     # --- closing ------------------------------------------------------------------------------
@@ -241,3 +290,21 @@ class Session(RunCommands, NetworkCommands, ScheduleCommands, ArmCommands, Camer
         self._wake.set()
         self._thread.join(timeout=5)
         self._link.close()
+
+
+def book_figure(robot: str, config: Config) -> str | None:
+    """The book's figure of this network's set-up ("11.7" for the 3-joint arm, "11.9" for the 5-joint
+    one), if it is the book's (a bundled arm in the book's scene, its lattice, ideal cameras); None
+    otherwise: the book's error then measures something else, and the plot draws no book line."""
+    if robot not in ROBOTS or str(config.arm) != robot:
+        return None
+    same = (config.workspace == WorkSpace() and config.cameras == BOOK_CAMERAS
+            and tuple(config.lattice_shape) == (7, 12, 4) and config.input_map == "lattice" and not config.sensors)
+    return {"arm3": "11.7", "arm5": "11.9"}[robot] if same else None
+
+
+def previous_label(robot: str, seed: int, network: str, now: str) -> str:
+    """The legend's name of the network replaced: its robot and seed, and the choices in which it
+    differs from the new one (Beyond's options)."""
+    differ = [part for part in network.split(", ") if part not in now.split(", ")]
+    return f"before: {robot}, seed {seed}" + "".join(f", {part}" for part in differ)

@@ -125,8 +125,9 @@ class Snapshot:
     seen_gross: np.ndarray | None  # (4,)
     seen_final: np.ndarray | None  # (4,)
     reach: Reach | None
-    history: tuple[np.ndarray, np.ndarray, np.ndarray]  # steps, gross error, error after 1 correction
-    marks: tuple[tuple[int, str], ...]  # (step, "extend" | "restore")
+    # steps, and the error after the gross move, after 1 and after 2 corrections
+    history: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    marks: tuple[tuple[int, str], ...]  # (step, "extend" | "restore" | "camera" | "noticed")
     schedules: Schedules
     schedule_values: dict
     running: bool
@@ -135,6 +136,15 @@ class Snapshot:
     extended: bool
     book: bool  # the "Reproduce the book" run is under way
     message: str
+    message_id: int = 0  # bumped by every message, a repeated one too: the message line shows news
+    message_at: float = 0.0  # when it was said (time.monotonic)
+    reach_at: float = 0.0  # when the reach target last changed (time.monotonic)
+    reach_target: np.ndarray | None = None  # (3,) the target reached for (also when no camera sees it)
+    trace_point: int | None = None  # the point of the traced diagonal shown (while it plays)
+    note: str = ""  # why a run has not started yet (the learner process preparing the rule)
+    book_scene: str | None = None  # the book's figure whose scene this is ("11.7", "11.9"), else None
+    previous: tuple | None = None  # (label, history) of the network before this one, for comparison
+    base_arm: object = None  # vmc.ArmModel before any extension (the drawn tool extension runs from its tip)
     path: np.ndarray | None = None  # (M, 3) end effector along a traced path ("Trace the diagonal")
     path_targets: np.ndarray | None = None  # (M, 3) the path's targets
     # The scene the network lives in: the world's cameras now (a nudge moves them), its work space,

@@ -16,9 +16,10 @@ every message a pickled tuple; both ends are this app, nothing else can connect)
       ("quit",)
     trainer -> session
       ("state", epoch, state, news, why)   published while running: why is "tick", "stop" (the
-                                           plan ended or stopped), "paused" or "error: <one
-                                           line>" (training stopped itself); news lists what
-                                           happened since the last: ("eval", t, gross, corrected)
+                                           plan ended or stopped), "paused", "error: <one
+                                           line>" (training stopped itself) or "note: <one line>"
+                                           (state None: why the first steps take a while); news lists what
+                                           happened since the last: ("eval", t, gross, 1 correction, 2 corrections)
                                            and ("event", t, kind)
       ("ready",)                           once, when its imports are done
       ("loaded", generation) / ("failed", generation, message)
@@ -114,6 +115,9 @@ def _train(conn, learner, epoch: int, run: dict, live_state, timing: dict):
         news.append(("eval",) + point)
         publish("tick")
 
+    note = preparing(learner)
+    if note:  # before the first batch, which waits for it
+        conn.send(("state", epoch, None, [], f"note: {note}"))
     driver = Driver(learner, run["plan"], evaluate=evaluate, stop_on_divergence=True,
                     on_event=lambda event: news.append(("event", learner.t, event.kind)),
                     wants_evaluation=Throttle(run["eval_seconds"]) if run["throttle"] else None)
@@ -144,22 +148,39 @@ def _train(conn, learner, epoch: int, run: dict, live_state, timing: dict):
             return None if msg[0] == "pause" else msg
 
 
-def evaluation(learner, n_targets: int) -> tuple[int, float, float]:
-    """(step, gross error, error after one correction) of network 0, on `n_targets` fresh targets
-    from its own evaluation generator: a point of the app's error plot."""
+def evaluation(learner, n_targets: int) -> tuple[int, float, float, float]:
+    """(step, error after the gross move, after 1 and after 2 corrections) of network 0, on
+    `n_targets` fresh targets from its own evaluation generator: a point of the app's error plot.
+    (The book's ≈ 0.0004 is an error after two corrections, docs/model.md §5.)"""
     from vmc import positioning_error
 
-    err = positioning_error(learner, n_targets, corrections=1)[0]
-    return learner.t, float(err[0]), float(err[1])
+    err = positioning_error(learner, n_targets, corrections=2)[0]
+    return learner.t, float(err[0]), float(err[1]), float(err[2])
 
 
 def not_finite(learner, point) -> str | None:
-    """The divergence line for an evaluation (step, gross, corrected) that is NaN or infinite, else None."""
-    step, gross, corrected = point
-    if math.isfinite(gross) and math.isfinite(corrected):
+    """The divergence line for an evaluation (step, errors...) that is NaN or infinite, else None."""
+    step, gross, corrected = point[:3]
+    if all(math.isfinite(x) for x in point[1:]):
         return None
     return (f"learning diverged (seed {learner.config.seeds[0]} at step {step}): the positioning error is not "
             f"finite ({gross:g} after the gross move, {corrected:g} after 1 correction)")
+
+
+def preparing(learner) -> str | None:
+    """Why the first steps of `learner` will take a while in this process, or None: numba has not yet
+    loaded (or, the first time on a machine, compiled) the rule for its number of joints — the
+    5-joint arm's rule with its learned null space is a function of its own, compiled on its first
+    use (about 5 s here), the 3-joint one about 15 s into an empty cache."""
+    from vmc.model.learner import compiled_kernel
+
+    kernel = compiled_kernel()
+    if kernel is None or learner.kernel_reason is not None:
+        return None
+    rule = kernel.learn_redundant if learner.redundancy is not None else kernel.learn
+    if rule.signatures:
+        return None
+    return f"numba compiles the {learner.L}-joint rule: once per machine, up to half a minute"
 
 
 def cpu_seconds(pid: int) -> float:

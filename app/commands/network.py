@@ -16,6 +16,7 @@ from vmc import ConfigError, Schedules
 from vmc.experiments.protocol import Plan
 
 from ..state import Options
+from ..words import speed_text
 
 SEED_MAX = 2**32 - 1
 
@@ -34,15 +35,17 @@ class NetworkCommands:
             self._message = f"new network: {robot}, seed {int(seed)}"
 
     def reproduce_book(self) -> None:
-        """Fig. 11.7 live: a fresh network with the book's schedules, extend at 7000, stop at 10 000."""
+        """Fig. 11.7 live: a fresh network with the book's schedules, extend at 7000, stop at 10 000,
+        at the speed chosen (the demo pace shows the jump at 7000 live; max is over in a second)."""
         learner = self._build(self.robot, self.seed, Schedules())
         with self._exclusive():
             self._schedules = learner.config.schedules
             self._install(learner, self.robot, self.seed)
             self._follow_plan(Plan.book(eval_every=self.eval_every))
-            self._speed = None
             self._running = True
-            self._message = "reproducing the book: train, extend the last segment at 7000, stop at 10 000"
+            self._done.clear()
+            self._message = (f"reproducing the book at {speed_text(self._speed)}: train, extend the last segment at "
+                             f"7000, stop at 10 000")
 
     def set_options(self, **changes) -> Options:
         """Change the options for the next network (sensor=..., pixels=..., noise_px=..., relearn=...,
@@ -52,6 +55,7 @@ class NetworkCommands:
             if unknown:
                 raise ConfigError(f"unknown options {unknown}")
             self._options = dataclasses.replace(self._options, **changes)
+            self._message = f"the next network (Reset): {self._options.describe()}"
             return self._options
 
 

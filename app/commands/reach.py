@@ -13,6 +13,14 @@ from vmc.experiments.paths import smoothness, trace_diagonal
 from ..state import Reach
 
 TRACE_SECONDS, TRACE_HOLD = 5.0, 3.0  # "Trace the diagonal": play the path, then hold its end
+REACH_MARGIN = 0.1  # a target lies within the work space grown by this fraction of its length
+
+
+def reach_limits(workspace) -> np.ndarray:
+    """(3, 2) low and high of each axis a target may lie in: the work space grown by REACH_MARGIN of
+    its length on every side (the map was trained in the box; a little outside shows how it fares)."""
+    margin = REACH_MARGIN * workspace.length
+    return np.stack([np.asarray(workspace.low, float) - margin, np.asarray(workspace.high, float) + margin], axis=1)
 
 
 class ReachCommands:
@@ -25,11 +33,19 @@ class ReachCommands:
         """
         with (self._exclusive() if learn else self._lock):
             if xyz is None:
-                self._reach_target = None
+                if self._reach_target is not None:
+                    self._reach_target, self._reach_at = None, time.monotonic()
                 return None
             x = np.asarray(xyz, dtype=float).reshape(3)
             if not np.all(np.isfinite(x)):
                 raise ValueError(f"target must be three finite numbers, got {xyz!r}")
+            limits = reach_limits(self.learner.config.workspace)
+            if np.any(x < limits[:, 0]) or np.any(x > limits[:, 1]):
+                box = ", ".join(f"{a} {lo:.3g}..{hi:.3g}" for a, (lo, hi) in zip("xyz", limits))
+                raise ValueError(f"a target must lie within the work space grown by a tenth ({box}); "
+                                 f"({', '.join(f'{v:.3g}' for v in x)}) is refused")
+            if self._reach_target is None or not np.array_equal(self._reach_target, x):
+                self._reach_at = time.monotonic()  # news for the message line
             self._reach_target = x
             if learn and self.learner.config.workspace.contains(x):
                 self._driver.learn_at(x)
@@ -44,7 +60,8 @@ class ReachCommands:
         with self._lock:
             trace = trace_diagonal(self.learner, n=points)
             self._trace = (trace, time.monotonic())
-            self._message = "diagonal: " + smoothness(trace.thetas, trace.targets).line()
+            self._message = (f"tracing the work space's diagonal ({points} targets, {TRACE_SECONDS:g} s): "
+                             + smoothness(trace.thetas, trace.targets).line())
             return self._message
 
     def _tracing(self):

@@ -2,10 +2,28 @@
 
 Run trains to t_max and pauses there; at or past t_max it goes on until Pause. Step takes learning
 steps now, under the lock; the speed is learning steps per second while running (None: as fast as
-it goes).
+it goes). The default is DEMO_SPEED: the compiled rule takes the book's 10 000 steps in about a
+second, far too fast to watch the lattice unfold or the error jump at the extension; at about
+180 steps a second the book's run takes a minute. Each command says what it did in the message line.
 """
 
 from __future__ import annotations
+
+from ..words import duration_text, speed_text
+
+# log10 of the demo pace on the speed slider (2.25): 178 steps/s, the book's 10 000 in 56 s
+DEMO_LOG_SPEED = 2.25
+DEMO_SPEED = 10.0 ** DEMO_LOG_SPEED
+
+
+def check_speed(steps_per_second: float | None) -> float | None:
+    """A speed in steps/s (> 0, finite) or None / inf (as fast as it goes); ValueError otherwise."""
+    if steps_per_second is None or steps_per_second == float("inf"):
+        return None
+    if isinstance(steps_per_second, bool) or not isinstance(steps_per_second, (int, float)) \
+            or not steps_per_second > 0:  # NaN too
+        raise ValueError(f"speed must be > 0 steps/s, got {steps_per_second}")
+    return float(steps_per_second)
 
 
 class RunCommands:
@@ -23,7 +41,11 @@ class RunCommands:
             self._driver.resume()  # past a stop of the plan (a book run goes on where it was)
             self._run_to_t_max()
             self._running = True
-            self._message = ""
+            t_max = self._schedules.end_step
+            where = (f"to t_max = {t_max:g}" if self.learner.t < t_max else "past t_max, until Pause")
+            if self._driver.plan.name == "book":
+                where = "the book's run on to 10 000"
+            self._message = f"running {where} at {speed_text(self._speed)}"
         self._wake.set()
 
     def _run_to_t_max(self) -> None:
@@ -35,11 +57,15 @@ class RunCommands:
 
     def pause(self) -> None:
         with self._exclusive():
+            if self._running:
+                self._message = f"paused at step {self.learner.t}: Run goes on from here"
             self._running = False  # a book run resumes where it was on the next Run
 
     def set_speed(self, steps_per_second: float | None) -> None:
         """Learning steps per second while running; None (or inf) = as fast as it goes."""
-        if steps_per_second is not None and not steps_per_second > 0:
-            raise ValueError(f"speed must be > 0 steps/s, got {steps_per_second}")
+        speed = check_speed(steps_per_second)
         with self._exclusive():
-            self._speed = None if steps_per_second in (None, float("inf")) else float(steps_per_second)
+            self._speed = speed
+            book = "" if speed is None else f": the book's 10 000 steps in {duration_text(10_000 / speed)}"
+            self._message = f"speed {speed_text(speed)}{book}"
+
