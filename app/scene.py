@@ -5,9 +5,13 @@ of the lattice (`views.py`), scaled up so that it is legible: every drawn point 
 from the camera's aperture through its image point, at the depth of the frustum's image plane.
 The image planes are faintly tinted glass, so they never hide the work space, the arm or the
 target behind them. A nudged camera leaves a faint frustum where it was; a reach has a label
-beside its target (winner node, distance left, inside or outside the work space).
-`framing` chooses the viewpoint that shows the whole scene and both image planes at an angle.
-All updates go through `Scene.update(snapshot, ...)`, called from the one push loop.
+above its target (winner node, distance left, inside or outside the work space). An extended
+last segment is drawn as an orange rod from where the end effector was to where it is now, on
+any robot (a real robot's meshes do not stretch: its end-effector frame only moves out).
+Labels sit where the arm does not go: a camera's at the outer top corner of its image plane, the
+work space's at a bottom corner of the box far from the arm's base. `framed_points` are what the
+first view and "Fit the view" show (app/framing.py): the arm as drawn, the box, the cameras and
+their image planes. All updates go through `Scene.update(snapshot, ...)`, called from the one push loop.
 """
 
 from __future__ import annotations
@@ -23,17 +27,18 @@ from viser.extras import ViserUrdf
 from vmc import WorkSpace
 from vmc.world.workspace import BOOK_LENGTH  # other scenes scale the drawing by their length / the book's
 from vmc.world.meshes import visual_model
+from vmc.world.scene import random_poses
 
+from .framing import VIEW_DIRECTION, best_direction, box_corners
 from .views import FINAL, GROSS, TARGET, Drawing, ViewBuilder, ViewFrame
+from .words import error_text
 
 PLANE_HALF_WIDTH = 0.2  # world size of a drawn image plane (half its width), for legibility
 NODE_SIZE = 0.0045  # world size of a lattice node on an image plane
 CAMERA_COLORS = ((200, 60, 60), (60, 120, 200))
 GHOST_COLOR = (175, 175, 175)  # a nudged camera's old pose
 PLANE_TINT, PLANE_OPACITY = (235, 238, 245), 0.35  # the image planes: see-through, still a backdrop
-# The default view looks into the corner formed by the two cameras' image planes (they face -x
-# and -y in the book's scene), from the work space's side and above: both views at about 50°.
-VIEW_DIRECTION = np.array([-0.62, -0.58, 0.53])  # from the scene's centre toward the eye
+EXTENSION_COLOR = (255, 130, 0)  # the rod of an extended last segment
 
 
 DRAW_LIMIT = 1e6  # length units: an arm reaching farther than this is not drawn (nor sent: float32)
@@ -121,9 +126,9 @@ class Scene:
                        cell_color=(215, 215, 215), section_color=(170, 170, 170))
         self.box = scene.add_line_segments("/workspace", box_edges(workspace.low, workspace.high), (90, 90, 90),
                                            thickness=2.0, thickness_units="screen")
-        self.box_label = scene.add_label("/workspace/label", "work space",
-                                         position=(workspace.high[0], workspace.low[1], workspace.high[2]),
-                                         font_screen_scale=0.8)
+        # Labels are hidden where something stands in front of them: never drawn over the arm.
+        self.box_label = scene.add_label("/workspace/label", "work space", position=box_label_position(workspace),
+                                         font_screen_scale=0.8, anchor="top-right", depth_test=True)
         self.target = scene.add_icosphere("/target", radius=0.012, color=TARGET, visible=False)
         self.gross = scene.add_icosphere("/gross", radius=0.009, color=GROSS, visible=False)
         self.final = scene.add_icosphere("/final", radius=0.009, color=FINAL, visible=False)
@@ -135,8 +140,15 @@ class Scene:
         self.path = scene.add_line_segments("/path/reached", np.zeros((1, 2, 3), np.float32), (150, 40, 170),
                                             thickness=3.0, thickness_units="screen", visible=False)
         self.reach_label = scene.add_label("/reach_label", "", position=(0.0, 0.0, 0.0), visible=False,
-                                           font_screen_scale=0.85, anchor="bottom-left")
+                                           font_screen_scale=0.85, anchor="bottom-center")
+        # While recording: where the run is, for a replay (which holds the scene but not the panel).
+        self.caption = scene.add_label("/caption", "", position=caption_position(workspace), visible=False,
+                                       font_screen_scale=1.1, anchor="bottom-center")
+        self.extension = scene.add_line_segments("/extension", np.zeros((1, 2, 3), np.float32), EXTENSION_COLOR,
+                                                 thickness=7.0, thickness_units="screen", visible=False)
         self.world_key = None
+        self.view_direction = VIEW_DIRECTION  # where the framed view looks from (`_choose_direction`)
+        self._direction_key = None
         self.home_cameras = world.cameras  # where the cameras were before any nudge
         self._setup(world.cameras, workspace, lattice_shape, input_map)
         self._add_cameras(world.cameras)
@@ -153,7 +165,8 @@ class Scene:
         self._setup(cameras, workspace, lattice_shape, input_map)
         if old is None or old[1] != workspace:
             self.box.points = box_edges(workspace.low, workspace.high).astype(np.float32)
-            self.box_label.position = (workspace.high[0], workspace.low[1], workspace.high[2])
+            self.box_label.position = box_label_position(workspace)
+            self.caption.position = caption_position(workspace)
         for frustum, cam, plane, handles in zip(self.frustums, cameras.cameras, self.planes,
                                                 zip(self.nodes, self.highlights)):
             T = cam.T_world_camera_opencv
@@ -161,8 +174,9 @@ class Scene:
             frustum.wxyz, frustum.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
             handles[0].point_size = NODE_SIZE * self.scale
             handles[1].point_size = 2.5 * NODE_SIZE * self.scale
-        for backdrop, plane in zip(self.backdrops, self.planes):
+        for backdrop, plane, label, cam in zip(self.backdrops, self.planes, self.camera_labels, cameras.cameras):
             backdrop.vertices = plane.corners()
+            label.position = camera_label_position(cam, plane, workspace)
         self._show_ghosts(cameras)
 
     def _show_ghosts(self, cameras) -> None:
@@ -175,19 +189,25 @@ class Scene:
                 ghost.fov, ghost.aspect, ghost.scale = plane.frame.fov, plane.frame.aspect, plane.frustum_scale
                 ghost.wxyz, ghost.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
 
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(low, high) of everything drawn: the work space, the cameras and their image planes."""
-        points = [np.asarray(self.world_key[1].low, float), np.asarray(self.world_key[1].high, float),
-                  np.zeros(3)]  # the arm's base
-        for cam, plane in zip(self.world_key[0].cameras, self.planes):
+    def framed_points(self) -> np.ndarray:
+        """(N, 3) what a view must show: the work space's corners, the arm as drawn now (its meshes'
+        bounding box), its base, each camera and the corners of its image plane."""
+        workspace, cameras = self.world_key[1], self.world_key[0]
+        points = [box_corners(workspace.low, workspace.high), np.zeros((1, 3))]
+        if self.visual is not None:
+            try:
+                low, high = np.asarray(self.visual.scene.bounds, float)
+                points.append(box_corners(low, high))
+            except Exception:  # no meshes, or bounds trimesh cannot tell: the box and cameras alone
+                pass
+        for cam, plane in zip(cameras.cameras, self.planes):
             T = cam.T_world_camera_opencv
-            points += list(plane.corners() @ T[:3, :3].T + T[:3, 3]) + [T[:3, 3]]
-        points = np.array(points)
-        return points.min(axis=0), points.max(axis=0)
+            points += [plane.corners() @ T[:3, :3].T + T[:3, 3], T[None, :3, 3]]
+        return np.concatenate(points)
 
     def _add_cameras(self, cameras) -> None:
         self.frustums, self.segments, self.nodes, self.highlights = [], [], [], []
-        self.backdrops, self.ghosts = [], []
+        self.backdrops, self.ghosts, self.camera_labels = [], [], []
         for i, (cam, plane) in enumerate(zip(cameras.cameras, self.planes)):
             T = cam.T_world_camera_opencv
             name = f"/camera{i + 1}"
@@ -202,8 +222,9 @@ class Scene:
             self.backdrops.append(self.server.scene.add_mesh_simple(
                 f"{name}/backdrop", plane.corners(), np.array([[0, 1, 2], [0, 2, 3]]), color=PLANE_TINT,
                 opacity=PLANE_OPACITY, side="double", cast_shadow=False, receive_shadow=False, flat_shading=True))
-            self.server.scene.add_label(f"{name}/label", f"camera {i + 1}", position=(0.0, 0.0, 0.0),
-                                        font_screen_scale=0.9)
+            self.camera_labels.append(self.server.scene.add_label(
+                f"/camera{i + 1}_label", f"camera {i + 1}", position=camera_label_position(cam, plane, self.world_key[1]),
+                font_screen_scale=0.9, anchor="bottom-center", depth_test=True))
             self.segments.append(self.server.scene.add_line_segments(
                 f"{name}/view", np.zeros((1, 2, 3), np.float32), (0, 0, 0), thickness=1.2, thickness_units="screen"))
             self.nodes.append(self.server.scene.add_point_cloud(
@@ -242,6 +263,50 @@ class Scene:
         self.arm, self.visual = arm, visual
         # Until the first pose: every joint at 0, or the nearest value its limits allow.
         self.urdf.update_cfg(arm.urdf_configuration(np.clip(0.0, arm.lower, arm.upper)))
+        self._choose_direction(arm)
+
+    def _choose_direction(self, arm) -> None:
+        """The view direction for this robot in this scene (app/framing.py: the one near the usual
+        from which its body hides the least of the image planes, in poses that reach into the work
+        space); once per robot and scene, not at an extension."""
+        key = (arm.joint_names, arm.ee_link, self.world_key[1], self.world_key[0])
+        if key == self._direction_key:
+            return
+        self._direction_key = key
+        try:
+            points = self._arm_in_reach(arm)
+        except Exception:  # geometry trimesh cannot tell: the usual direction
+            points = None
+        if not points:
+            self.view_direction = VIEW_DIRECTION
+            return
+        planes, normals = [], []
+        for cam, plane in zip(self.world_key[0].cameras, self.planes):
+            T = cam.T_world_camera_opencv
+            planes.append(plane.corners() @ T[:3, :3].T + T[:3, 3])
+            normals.append(T[:3, 2])
+        self.view_direction = best_direction(points, planes, self.framed_points(), normals, fov=np.radians(50.0))
+
+    def _arm_in_reach(self, arm, poses: int = 8) -> list[np.ndarray]:
+        """For each of `poses` random poses whose end effector lies in the work space (as the
+        learner's moves do), the corners (N, 3) of every part's bounding box of the drawn arm; the
+        drawn pose is put back after."""
+        workspace = self.world_key[1]
+        rng = np.random.default_rng(0)
+        thetas = random_poses(arm, 4000, rng)
+        thetas = thetas[workspace.contains(arm.forward(thetas))][:poses]
+        scene, poses_points = self.visual.scene, []
+        for theta in thetas:
+            self.visual.update_cfg(arm.urdf_configuration(theta))
+            points = []
+            for node in scene.graph.nodes_geometry:
+                transform, name = scene.graph.get(node)
+                bounds = np.asarray(scene.geometry[name].bounds, float)
+                points.append(box_corners(*bounds) @ transform[:3, :3].T + transform[:3, 3])
+            if points:
+                poses_points.append(np.concatenate(points))
+        self.urdf.update_cfg(arm.urdf_configuration(np.clip(0.0, arm.lower, arm.upper)))
+        return poses_points
 
     def _arm_warning(self, line: str) -> None:
         self.arm_warnings.append(line)
@@ -275,10 +340,28 @@ class Scene:
                 # every joint of the URDF: off-chain ones at their neutral values, mimic ones following
                 self.urdf.update_cfg(self.arm.urdf_configuration(snap.pose))
             self._update_markers(snap)
+            self._show_extension(snap)
             for plane, drawing, seg, nodes, hi in zip(self.planes, drawings, self.segments, self.nodes, self.highlights):
                 self._update_view(plane, drawing, seg, nodes, hi)
         if not_drawn is not None:
             raise not_drawn
+
+    def show_caption(self, text: str | None) -> None:
+        """The caption above the work space (None: none)."""
+        self.caption.visible = text is not None
+        if text is not None and self.caption.text != text:
+            self.caption.text = text
+
+    def _show_extension(self, snap) -> None:
+        """The extended part of the last segment, from the unextended arm's tip to the end effector."""
+        arm, base = snap.arm, snap.base_arm
+        ok = snap.extended and base is not None and snap.pose is not None and np.all(np.isfinite(snap.pose))
+        if ok:
+            ends = np.stack([base.forward(snap.pose), arm.forward(snap.pose)])
+            ok = drawable(ends)
+        self.extension.visible = bool(ok)
+        if ok:
+            self.extension.points = ends[None].astype(np.float32)
 
     def _update_markers(self, snap) -> None:
         for handle, points in ((self.path, snap.path), (self.path_targets, snap.path_targets)):
@@ -291,7 +374,7 @@ class Scene:
         self.reach_label.visible = reach is not None
         if reach is not None:
             self.reach_label.text = reach_label(reach)
-            self.reach_label.position = tuple(float(v) for v in reach.target + 0.02 * self.scale)
+            self.reach_label.position = tuple(float(v) for v in reach.target + np.array([0.0, 0.0, 0.05]) * self.scale)
         for handle, point in ((self.target, snap.target), (self.gross, snap.gross), (self.final, snap.final)):
             ok = point is not None and drawable(point)
             handle.visible = bool(ok)
@@ -319,18 +402,31 @@ class Scene:
 
 
 def reach_label(reach) -> str:
-    """The label beside a reached-for target: the winner node and the distance left."""
+    """The label above a reached-for target: the winner node and the distance left."""
     where = "" if reach.inside_workspace else " · outside the work space"
-    return f"winner {reach.winner} · {reach.errors[-1]:.4f} left{where}"
+    return f"winner {reach.winner} · {error_text(reach.errors[-1])} left{where}"
 
 
-def framing(low, high, aspect: float, fov: float) -> tuple[np.ndarray, np.ndarray]:
-    """(eye, look_at) that show every point of the box [low, high] in a view of vertical angle
-    `fov` (radians) and width/height `aspect`, seen along VIEW_DIRECTION: the box's bounding
-    sphere fits the narrower of the two angles (a tall window gets a farther eye)."""
-    low, high = np.asarray(low, float), np.asarray(high, float)
-    centre, radius = (low + high) / 2, float(np.linalg.norm(high - low)) / 2
-    half = min(fov / 2, float(np.arctan(np.tan(fov / 2) * aspect)))
-    distance = radius / np.sin(half)  # the sphere inside the view cone: every corner in sight
-    direction = VIEW_DIRECTION / np.linalg.norm(VIEW_DIRECTION)
-    return centre + distance * direction, centre
+def box_label_position(workspace) -> tuple[float, float, float]:
+    """The work space's label: at the box's bottom corner farthest from the arm's base (the origin),
+    on the far side from where the arm reaches in."""
+    corners = box_corners(workspace.low, workspace.high)
+    bottom = corners[corners[:, 2] == np.min(corners[:, 2])]
+    return tuple(float(v) for v in bottom[np.argmax(np.linalg.norm(bottom[:, :2], axis=1))])
+
+
+def caption_position(workspace) -> tuple[float, float, float]:
+    """The recording's caption: above the middle of the work space's far top edge."""
+    low, high = np.asarray(workspace.low, float), np.asarray(workspace.high, float)
+    return (float(high[0]), float((low[1] + high[1]) / 2), float(high[2] + 0.25 * (high[2] - low[2])))
+
+
+def camera_label_position(camera, plane: "CameraPlane", workspace) -> tuple[float, float, float]:
+    """A camera's label: at the top corner of its image plane farther from the work space's centre
+    (away from the arm, which reaches into the box), a little above it."""
+    T = camera.T_world_camera_opencv
+    corners = plane.corners() @ T[:3, :3].T + T[:3, 3]
+    top = corners[:2] if corners[0, 2] + corners[1, 2] >= corners[2, 2] + corners[3, 2] else corners[2:]
+    centre = (np.asarray(workspace.low, float) + np.asarray(workspace.high, float)) / 2
+    corner = top[np.argmax(np.linalg.norm(top - centre, axis=1))]
+    return tuple(float(v) for v in corner)
