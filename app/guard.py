@@ -7,6 +7,12 @@ viser's own handlers of GUI and transform-control updates and lets through only 
 element could have sent itself: the value, of the element's type and length, finite, within
 the slider's range, one of the dropdown's options, text of bounded length. Anything else is
 refused in one line (`on_refused`, shown in the status line) and counted; nothing changes.
+A client whose value is refused is sent the value in force again (its field shows what applies,
+not what it typed). With a control token (app/audience.py) a tab that watches may send nothing to
+a control — a GUI update, a button hold, the gizmo's moves: such a message is refused and said to
+that tab alone (`Audience.refuse`), never in the shared status line. Messages the app has no use
+for and that would act beyond it are refused for every client: a request to open a public share
+tunnel (viser's ShareUrlRequest; the app never shares) and file uploads (the app takes none).
 Updates that come faster than `THROTTLE` apart from one client for one element are latest-wins:
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
@@ -39,6 +45,10 @@ VALUE_TEXT_MAX = 200  # characters a client may put in a text input (a map name 
 FLOOD = 1000  # messages a second from one client before it is disconnected (a browser sends tens)
 THROTTLE = 0.02  # s: at most 50 applications a second of one client's updates of one element
 GUARDED = (_messages.GuiUpdateMessage, _messages.TransformControlsUpdateMessage)
+# What no client may send: the app opens no share tunnel and takes no upload.
+NEVER = {_messages.ShareUrlRequest: "a request to open a public share tunnel (this app never shares)",
+         _messages.ShareUrlDisconnect: "a request about a share tunnel (this app never shares)",
+         _messages.FileTransferStartUpload: "a file upload (this app takes none)"}
 
 
 def bounded(text: str, limit: int = TEXT_MAX) -> str:
@@ -135,9 +145,11 @@ class MessageGuard:
 
     `refused` and `accepted` count the messages; `on_refused(line)` hears every refusal."""
 
-    def __init__(self, server, on_refused: Callable[[str], None] = lambda line: None):
+    def __init__(self, server, on_refused: Callable[[str], None] = lambda line: None, audience=None):
+        """`audience` (app.audience.Audience): which tabs may act on the controls (None: all)."""
         self.server = server
         self.on_refused = on_refused
+        self.audience = audience
         self.refused = 0
         self.accepted = 0
         self.dropped = 0  # updates replaced by a later one of the same client and element
@@ -166,6 +178,18 @@ class MessageGuard:
                     print(f"vmc app: client {client_id}: {line}", file=sys.stderr, flush=True)
                     self.on_refused(line)
                 return
+            if type(message) in NEVER:
+                if tell:
+                    self.refused += 1
+                    print(f"vmc app: client {client_id}: refused {NEVER[type(message)]}", file=sys.stderr, flush=True)
+                return
+            audience = self.audience
+            if audience is not None and audience.addresses_control(message) and not audience.may_act(client_id):
+                if tell:  # a watching tab: said to it alone, and its field shows the value in force
+                    self.refused += 1
+                    audience.refuse(client_id)
+                    self._resend(client_id, message)
+                return
             if isinstance(message, GUARDED):
                 try:
                     problem = self.problem(message)
@@ -177,12 +201,33 @@ class MessageGuard:
                     else:
                         self.refused += 1
                         self.on_refused(f"refused a client's input: {problem}")
+                        self._resend(client_id, message)
                 if problem is not None:
                     return
                 if tell and self._throttled(client_id, message, handle):
                     return
             await _call(handle, client_id, message)
         return guarded
+
+    def _resend(self, client_id, message) -> None:
+        """Send client `client_id` the value in force of the element its refused message addressed
+        (a GUI input's value, the gizmo's pose): its page shows what applies, not what it sent."""
+        try:
+            client = self.server.get_clients().get(client_id)
+            if client is None:
+                return
+            send = client._websock_connection.queue_message
+            if isinstance(message, _messages.GuiUpdateMessage):
+                handle = self.server.gui._gui_input_handle_from_uuid.get(message.uuid)
+                if handle is not None and not handle._impl.is_button:
+                    send(_messages.GuiUpdateMessage(message.uuid, {"value": handle._impl.value}))
+            elif isinstance(message, _messages.TransformControlsUpdateMessage):
+                handle = self.server.scene._handle_from_transform_controls_name.get(message.name)
+                if handle is not None:
+                    send(_messages.SetPositionMessage(message.name, tuple(float(v) for v in handle.position)))
+                    send(_messages.SetOrientationMessage(message.name, tuple(float(v) for v in handle.wxyz)))
+        except Exception:  # a malformed message names nothing to resend; the tab may have gone
+            pass
 
     def _flooding(self, client_id) -> bool:
         """True once a client has sent more than `FLOOD` messages in a second (a browser sends tens):
