@@ -1,12 +1,17 @@
 """Command line of the visualiser.
 
     python -m app [--host 127.0.0.1] [--port 8080] [--robot arm3|arm5|ur5|panda|...] [--seed 0] [--run]
-                  [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene] [--package-path DIR]
-                  [--maps DIR] [--view-only] [--no-shadows]
+                  [--speed demo|max|STEPS] [--urdf PATH --ee-link NAME] [--config FILE] [--auto-scene]
+                  [--package-path DIR] [--maps DIR] [--token TEXT | --no-token | --view-only]
+                  [--record FILE] [--no-shadows]
 
 `--urdf` (with `--ee-link`) and/or `--config` add a custom robot to the robot dropdown and start
-with it; `--auto-scene` derives its work space and cameras from its reach. A bad value is one line
-on stderr and exit status 2.
+with it, named after the robot (its URDF's name, else its file's or folder's) and where it came
+from, "kuka (--urdf)", so that it never takes a gallery arm's place; `--auto-scene` derives its
+work space, cameras and extension from its reach. Who may act (app/audience.py): on 127.0.0.1
+every tab; with `--host 0.0.0.0` only the tabs that enter the control token printed at start
+(`--token TEXT` chooses it, `--no-token` lets every tab act, `--view-only` none). A bad value is
+one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -15,12 +20,16 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from xml.etree import ElementTree
 
 from vmc.core.checks import first_line
 from vmc.world.gallery import NAMES as GALLERY_NAMES
 from vmc.world.meshes import PACKAGE_PATH_ENV
 
+from .audience import check_token, new_token
 from .commands.network import SEED_MAX
+from .commands.run import DEMO_SPEED
+from .server import LOCAL_HOSTS
 from .state import ROBOTS
 
 PROG = "python -m app"
@@ -36,6 +45,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                              "ur5, panda, xarm7, ...); default arm3, or the custom robot if given")
     parser.add_argument("--seed", type=int, default=0, help=f"seed of the network (0..{SEED_MAX})")
     parser.add_argument("--run", action="store_true", help="start learning at once")
+    parser.add_argument("--speed", default="demo", metavar="demo|max|STEPS",
+                        help="learning steps per second: demo (about 180, the book's 10 000 steps in a minute; the "
+                             "default), max (as fast as the learner goes) or a number")
     robot = parser.add_argument_group("any robot (docs/any-robot.md)")
     robot.add_argument("--urdf", default=None, metavar="PATH",
                        help="a URDF of a serial chain: an extra entry in the robot dropdown, started with")
@@ -52,8 +64,17 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--maps", default="maps", metavar="DIR",
                         help="the folder Save and Load use (created when first needed; default ./maps); "
                              "the page can name files in it, nothing else")
-    parser.add_argument("--view-only", action="store_true",
-                        help="visitors only watch: every control is disabled and refused by the server")
+    who = parser.add_argument_group("who may act (docs/app.md, \"Presenter and audience\")")
+    who.add_argument("--token", default=None, metavar="TEXT",
+                     help="a control token: only the tabs that enter it control, every other tab watches "
+                          "(the default with a --host other than 127.0.0.1: a random one, printed at start)")
+    who.add_argument("--no-token", action="store_true",
+                     help="every tab controls, also with --host 0.0.0.0 (a warning says what visitors can do)")
+    who.add_argument("--view-only", action="store_true",
+                     help="nobody controls: every tab watches, every control is disabled and refused by the server")
+    parser.add_argument("--record", default=None, metavar="FILE",
+                        help="record the 3-D scene from the start into FILE (.viser for viser's player, .html for a "
+                             "standalone page), written when the app quits: it replays in a browser, no Python needed")
     parser.add_argument("--no-shadows", dest="shadows", action="store_false",
                         help="start without shadows in the 3-D scene (a browser without a GPU then draws "
                              "nearly twice as many frames per second; the panel's Shadows checkbox toggles them)")
@@ -73,7 +94,39 @@ def parse_args(argv=None) -> argparse.Namespace:
             parser.error(f"--package-path {folder} is not a folder")
     if os.path.exists(args.maps) and not os.path.isdir(args.maps):
         parser.error(f"--maps {args.maps} is not a folder")
+    try:
+        args.speed = parse_speed(args.speed)
+    except ValueError as exc:
+        parser.error(f"--speed: {exc}")
+    if sum((args.token is not None, args.no_token, args.view_only)) > 1:
+        parser.error("--token, --no-token and --view-only exclude each other: give one")
+    if args.token is not None:
+        try:
+            check_token(args.token)
+        except ValueError as exc:
+            parser.error(f"--token: {exc}")
+    elif not (args.no_token or args.view_only or args.host in LOCAL_HOSTS):
+        args.token = new_token()  # open to the network: only the tabs with the printed token control
+    if args.record is not None:
+        folder = os.path.dirname(os.path.abspath(args.record))
+        if os.path.isdir(args.record) or not os.path.isdir(folder):
+            parser.error(f"--record {args.record}: not a file in an existing folder")
     return args
+
+
+def parse_speed(text: str) -> float | None:
+    """--speed: "demo" (DEMO_SPEED), "max" (None: as fast as it goes) or steps per second > 0."""
+    if text == "demo":
+        return DEMO_SPEED
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"demo, max or a number of steps per second, got {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise ValueError(f"a number of steps per second > 0, got {text}")
+    return value
 
 
 def custom_robot(args) -> tuple[str, object] | None:
@@ -103,10 +156,27 @@ def custom_robot(args) -> tuple[str, object] | None:
         else:
             check_config(config, f"arm {os.path.basename(args.urdf)}", names=FLAG_NAMES)
         source = None
-    name = Path(str(config.arm)).stem
-    if name in ROBOTS:  # a config file for a bundled arm: keep both entries apart
-        name = f"{name} ({source or 'custom'})"
-    return name, config
+    return robot_label(config, source or "--urdf"), config
+
+
+GENERIC_NAMES = {"", "model", "robot", "urdf", "urdfs", "robots", "arm", "my_robot", "untitled"}
+
+
+def robot_label(config, source: str) -> str:
+    """The Robot list's name of a robot from the command line: its URDF's <robot name>, else its file's,
+    else its folder's (the first that says something: a KUKA's "model" is no name), and where it came
+    from — "kuka (--urdf)", "slider (slider.toml)" — so it never takes a bundled or gallery arm's
+    place in the list, even when it is called "panda"."""
+    path = Path(str(config.arm))
+    candidates = []
+    if path.suffix.lower() == ".urdf" and path.is_file():
+        try:  # the file was checked already (vmc.world.urdf); only its root's name is read here
+            candidates.append(ElementTree.parse(path).getroot().get("name") or "")
+        except (ElementTree.ParseError, OSError):
+            pass
+    candidates += [path.stem] + [folder.name for folder in list(path.parents)[:3]]
+    name = next((c.strip() for c in candidates if c.strip().lower() not in GENERIC_NAMES), path.stem)
+    return f"{name} ({source})"
 
 
 def gallery_robot(args) -> tuple[str, object] | None:
@@ -153,7 +223,8 @@ def main(argv=None) -> None:
         print(f"{PROG}: error: {problem}", file=sys.stderr)
         raise SystemExit(2)
     serve(host=args.host, port=args.port, robot=robot, seed=args.seed, run=args.run, robots=robots,
-          maps_dir=args.maps, view_only=args.view_only, shadows=args.shadows)
+          maps_dir=args.maps, view_only=args.view_only, shadows=args.shadows, speed=args.speed, token=args.token,
+          record=args.record)
 
 
 def _bundled(name: str):

@@ -14,12 +14,18 @@ Each part of the page is a builder of its own in app/tabs/: `top.py` (the fixed 
 composition and owns what they share:
 
 - registration: every control goes through `Panel.control`, and every callback through
-  `Panel.on_click` / `Panel.on_update`, which refuse to act on a view-only page (the controls are
-  also disabled there, but a disabled handle still fires its callbacks when a client or Python
-  sets it);
+  `Panel.on_click` / `Panel.on_update`, which refuse to act for a tab that may not
+  (`app/audience.py`: a view-only page, or a watching tab when a control token is set); whether a
+  control can act now goes through `Panel.enable`, which shows it in every tab that may act.
+  A few controls only change the tab that uses them (fit its view, download the curve): they
+  are `Panel.viewer_control`s, which every tab may use;
 - commands: callbacks are small closures that call one `Session` command each through
   `Panel.do` (the session takes its lock); errors from bad input go to the message line as one
   sentence (`Panel.error`), and the inputs of that group show the session's value again;
+- the message line shows the newest news: what the session said last (every message is news, a
+  repeated one too), the reach feedback when the target moved, a refused input, or what the
+  panel said itself, whichever came last by the time each came (`_message_line`), so it never
+  contradicts a tab;
 - the inputs that show session state (`SYNCED` groups): `_sync_inputs` writes only the groups that
   changed or were refused, so a value a page has just sent is never overwritten by an old one;
 - `update(snapshot, drawings)`, called by the push loop, which only writes to display elements.
@@ -32,12 +38,15 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
+import time
 
 import viser
 
 from vmc import ConfigError
 from vmc.core.checks import first_line
 
+from .audience import Audience
+from .recording import Recorder
 from .guard import LatestWins, bounded
 from .session import Session
 from .tabs.beyond import BeyondTab
@@ -49,7 +58,7 @@ from .tabs.schedules import SchedulesTab
 from .tabs.top import FixedTop
 
 SYNCED = ("schedules", "robot", "seed", "speed", "options")  # the groups of inputs that show session state
-PANEL_WIDTH = 430  # px of the docked panel (the user can resize and collapse it)
+PANEL_WIDTH = 430  # px of the docked panel at first (each tab then gets a width for its window, app/server.py)
 
 
 class Panel:
@@ -57,26 +66,32 @@ class Panel:
     and the inputs that show the session's values."""
 
     def __init__(self, server: viser.ViserServer, session: Session, frames, *, maps_dir: str | os.PathLike = "maps",
-                 view_only: bool = False, shadows: bool = True):
+                 view_only: bool = False, shadows: bool = True, token: str | None = None, recorder=None,
+                 fit_view=None):
         """`shadows`: whether the 3-D scene starts with shadows (the "Shadows" checkbox turns them on
-        and off for every page)."""
+        and off for every page); `token`: only the tabs that enter it control (app/audience.py);
+        `recorder`: the app's app.recording.Recorder (the Record button); `fit_view(client)`: frame
+        that tab's view on the scene (the "Fit the view" button)."""
         self.server, self.session, self.frames = server, session, frames
+        self.recorder = recorder if recorder is not None else Recorder(server)
+        self.fit_view = fit_view or (lambda client: None)
         self.view_only = bool(view_only)
-        self.controls: list = []  # every handle that changes state (disabled on a view-only page)
-        self.refused = 0  # callbacks refused because the page is view-only
-        self.error = ""  # the last refused input, shown in the message line
+        self.audience = Audience(server, token=token, view_only=view_only)
+        self.controls: list = []  # every handle that changes state (disabled for tabs that watch)
+        self.refused = 0  # callbacks refused because their tab may not act
+        self._error, self._error_at = "", -1.0  # news for the message line, each with its time
+        self._said_here, self._said_here_at = "", -1.0  # what the panel itself said (a recording's end)
         snap = session.snapshot()
         self._synced_schedules = snap.schedules
         self._synced = (snap.robots, snap.robot, snap.seed, snap.options, snap.speed)
         self._stale: set[str] = set()  # groups of inputs to show the session's values again (SYNCED)
         self._stale_lock = threading.Lock()  # refusals come from viser's thread pool
         self.syncing = False  # inputs are being set to show values: their callbacks must not send them
-        self._said = (snap.message, None)  # the session's message and the reach target last seen
-        self._latest = snap.message  # what the message line says (the newest of the two)
         gui = server.gui
         gui.main_panel.dock_right()  # beside the scene, not over it; collapsible with its own control
         gui.main_panel.set_width(PANEL_WIDTH)
         self.top = FixedTop(gui)
+        self.audience.entry_order = self.top.message.order + 0.5  # a watching tab's token field: below it
         tabs = gui.add_tab_group()
         with tabs.add_tab("Learn"):
             self.learn = LearnTab(self, gui)
@@ -90,16 +105,14 @@ class Panel:
             self.maps = MapsTab(self, gui, maps_dir)
         with tabs.add_tab("Beyond"):
             self.beyond = BeyondTab(self, gui)
-        if self.view_only:
-            for handle in self.controls:
-                handle.disabled = True
-        server.on_client_connect(lambda _: self.reach.stop_reaching())  # a reload starts without a stale mode
+        # A reload starts without a stale mode; a tab that only watches changes nothing by coming.
+        server.on_client_connect(lambda _: None if self.audience.restricted else self.reach.stop_reaching())
 
     # --- registration -------------------------------------------------------------------------
 
     def control(self, handle):
         """Register a control; on a view-only page an input a client changes anyway is set back."""
-        self.controls.append(handle)
+        self.controls.append(self.audience.register(handle))
         if self.view_only and not isinstance(handle, viser.GuiButtonHandle):
             initial = handle.value
 
@@ -109,17 +122,32 @@ class Panel:
             handle.on_update(put_back)
         return handle
 
-    def allowed(self) -> bool:
-        """Whether this page may act: False, and the refusal counted, on a view-only page."""
-        if self.view_only:
-            self.refused += 1
-            return False
-        return True
+    @staticmethod
+    def viewer_control(handle):
+        """A control that changes only the tab that uses it (its view, a download): every tab may."""
+        return handle
+
+    def enable(self, handle, on: bool) -> None:
+        """Whether `handle` can act now, shown in every tab that may act (disabled for the others)."""
+        self.audience.enable(handle, on)
+
+    def allowed(self, client_id=None) -> bool:
+        """Whether the tab `client_id` may act (None: this process): False, and the refusal counted,
+        on a view-only page or for a watching tab."""
+        if self.audience.may_act(client_id):
+            return True
+        self.refused += 1
+        return False
 
     def _guard(self, callback):
-        """`callback`, refusing to act on a view-only page (the server side of the disabled controls)."""
+        """`callback`, refusing to act for a tab that may not (the server side of the disabled controls)."""
         def guarded(event):
-            return callback(event) if self.allowed() else None
+            client_id = getattr(event, "client_id", None)
+            if self.allowed(client_id):
+                return callback(event)
+            if client_id is not None:
+                self.audience.refuse(client_id)
+            return None
         return LatestWins(guarded)  # repeated commands never pile up: the latest waits, the rest are dropped
 
     def on_click(self, handle, callback) -> None:
@@ -129,6 +157,26 @@ class Panel:
         handle.on_update(self._guard(callback))
 
     # --- commands -----------------------------------------------------------------------------
+
+    @property
+    def error(self) -> str:
+        """The last refused input, shown in the message line (until newer news); "" for none."""
+        return self._error
+
+    @error.setter
+    def error(self, text: str) -> None:
+        self._error = text
+        self._error_at = time.monotonic() if text else -1.0
+
+    @property
+    def newest_news(self) -> float:
+        """When the panel's own newest news came (a refusal, something it said): a new one is
+        something to show."""
+        return max(self._error_at, self._said_here_at)
+
+    def say(self, text: str) -> None:
+        """A message of the panel's own (not a session command's) for the message line."""
+        self._said_here, self._said_here_at = text, time.monotonic()
 
     def do(self, command, *args, _inputs: str | None = None, **kwargs):
         """Run a session command; a refused input becomes a one-line message in the status line,
@@ -172,21 +220,17 @@ class Panel:
         self.cameras.show_pictures(snap, drawings)
 
     def _message_line(self, snap) -> str:
-        """The newest of: what the session last said, and the reach feedback; a refused input first."""
-        reach = None if snap.reach is None else tuple(snap.reach.target)
-        said_message, said_reach = self._said
-        if snap.message != said_message:
-            self._latest = snap.message
-        elif reach != said_reach or (reach is not None and self._latest is None):
-            self._latest = None  # the reach feedback is the news
-        if reach is None and self._latest is None:
-            self._latest = snap.message
-        self._said = (snap.message, reach)
-        if self.error:
-            return f"⚠ {bounded(self.error)}"
-        if self._latest is None:
-            return bounded("Reaching: " + reach_text(snap.reach))
-        return bounded(self._latest) or " "
+        """The newest of: what the session said last, the reach feedback (when the target moved), a
+        refused input, what the panel said itself; each comes with its time, the latest wins."""
+        reaching = snap.reach_target is not None
+        newest = max(self._error_at, snap.message_at, snap.reach_at if reaching else -1.0, self._said_here_at)
+        if newest == self._error_at and self._error:
+            return f"⚠ {bounded(self._error)}"
+        if newest == self._said_here_at and self._said_here:
+            return bounded(self._said_here)
+        if reaching and newest == snap.reach_at:
+            return bounded("Reaching: " + reach_text(snap.reach).replace("**", ""))
+        return bounded(snap.message) or " "
 
     def _sync_inputs(self, snap) -> None:
         """Show values set elsewhere (a book run, a loaded map, another tab, a refused input)

@@ -1,7 +1,12 @@
-"""The Cameras tab: what the two cameras see, and a camera moved without telling the learner.
+"""The Cameras tab: the view, what the two cameras see, a camera moved without telling the learner,
+and a recording of the scene.
 
-The camera pictures (the lattice as each camera sees it, Figs. 11.5 and 11.6 by checkbox), the
-scene's shadows, and the "Nudge camera 2" folder: a move and a turn, then Restore cameras.
+"Fit the view" frames this tab's own view on the arm, the work space and both cameras (every tab
+may: it changes no one else's); the camera pictures (`app.picture.camera_picture`: the lattice as
+each camera sees it, Figs. 11.5 and 11.6 by checkbox), large enough to fill a wide panel and sharp
+when enlarged (⤢ on hover); the scene's shadows; the "Nudge camera 2" folder: a move and a turn,
+then Restore cameras; and "Record the scene" (app/recording.py): a replay of the 3-D scene as it
+moves, sent to this tab's browser as a .viser file, or a standalone .html page, when it stops.
 """
 
 from __future__ import annotations
@@ -11,21 +16,30 @@ import time
 import numpy as np
 import viser
 
-from ..picture import picture_size, render
+from ..guard import LatestWins
+from ..picture import camera_picture, picture_size
+from ..words import duration_text
 
 PICTURE_PERIOD = 0.5  # s between panel picture updates (the 3-D views update at the push rate; the
-# pictures cost ~12 ms each time, so 2 Hz keeps the app under a fifth of a core)
+# pictures cost some milliseconds each time, so 2 Hz keeps the app under a fifth of a core)
 NUDGE_START = ((0.02, 0.0, 0.0), (2.0, 0.0))  # (dx, dy, dz), (yaw°, pitch°)
+RECORD_FORMATS = {".viser (viser's player)": "viser", "standalone .html page": "html"}
 
 
 class CamerasTab:
-    """The camera pictures and what they draw, the shadows, and the camera nudge."""
+    """The view's fit, the camera pictures and what they draw, the shadows, the camera nudge, and
+    the recording."""
 
     def __init__(self, panel, gui, shadows: bool):
         self.panel = panel
         self._picture_time = 0.0
         self._picture_key = None
         c = panel.control
+        self.fit_button = panel.viewer_control(gui.add_button(
+            "Fit the view", icon=viser.Icon.FOCUS_CENTERED,
+            hint="Frame this tab's view on the arm, the work space and both cameras with their image planes "
+                 "(your view only)."))
+        self.fit_button.on_click(LatestWins(lambda e: panel.fit_view(e.client)))
         self.show_crosses = c(gui.add_checkbox(
             "θ_r crosses + error lines", False,
             hint="Fig. 11.5: a cross where each camera sees the end effector at a node's joint angles θ_r, "
@@ -39,8 +53,9 @@ class CamerasTab:
             "a browser draws nearly twice as many frames per second without them."))
         self._set_shadows(bool(shadows))
         panel.on_update(self.shadows, lambda e: self._set_shadows(e.target.value))
+        gui.add_markdown("Each camera's view of the lattice (hover a picture, then ⤢ to enlarge it):")
         self.pictures = [gui.add_image(np.zeros(picture_size(f)[::-1] + (3,), np.uint8), label=f"camera {i + 1}",
-                                       format="jpeg", jpeg_quality=90)
+                                       format="jpeg", jpeg_quality=85)
                          for i, f in enumerate(panel.frames)]
         shift, turn = NUDGE_START
         with gui.add_folder("Nudge camera 2"):
@@ -54,8 +69,18 @@ class CamerasTab:
                      "The old pose stays drawn faintly."))
             self.restore_cameras_button = c(gui.add_button(
                 "Restore cameras", icon=viser.Icon.CAMERA_OFF, hint="Put the cameras back where they were."))
+        with gui.add_folder("Record the scene"):
+            self.record_format = c(gui.add_dropdown(
+                "Recording as", tuple(RECORD_FORMATS), hint="A .viser file plays in viser's client from any web "
+                "server (docs/app.md); a standalone .html page opens by itself, the player inside."))
+            self.record_button = c(gui.add_button(
+                "Record", icon=viser.Icon.PLAYER_RECORD,
+                hint="Record the 3-D scene as it moves (the arm, the lattice on both image planes, the target) "
+                     "until Stop; the replay plays in a browser with no Python running, with a time slider."))
+            self.record_text = gui.add_markdown("")
         panel.on_click(self.nudge_button, lambda _: self.nudge())
         panel.on_click(self.restore_cameras_button, lambda _: panel.do(panel.session.restore_cameras))
+        panel.on_click(self.record_button, lambda e: self.toggle_recording(getattr(e, "client", None)))
 
     def _set_shadows(self, on: bool) -> None:
         self.panel.server.scene.configure_default_lights(True, cast_shadow=bool(on))
@@ -65,8 +90,39 @@ class CamerasTab:
         values = tuple(self.nudge_shift.value) + tuple(self.nudge_turn.value)
         return self.panel.do(self.panel.session.shift_camera, 1, *values)
 
+    def toggle_recording(self, client=None):
+        """Record, or stop and hand the recording on: to `--record FILE`, else to `client`'s browser."""
+        recorder = self.panel.recorder
+        if not recorder.active:
+            recorder.start(RECORD_FORMATS.get(self.record_format.value, "viser"))
+            self.panel.say("recording the scene: Stop (Cameras tab) ends it")
+            return None
+        stopped = recorder.stop()
+        if stopped is None:
+            return None
+        recording, data, written = stopped
+        size = f"{len(data) / 1e6:.1f} MB"
+        snap = self.panel.session.snapshot()
+        name = f"vmc-{snap.robot}-seed{snap.seed}-step{snap.t}.{recording.kind}".replace(" ", "-")
+        if written is not None:
+            self.panel.say(f"recording of {duration_text(recording.seconds)} written to {written.name} ({size})")
+        elif client is not None:
+            client.send_file_download(name, data, save_immediately=True)
+            self.panel.say(f"recording of {duration_text(recording.seconds)} sent to your browser as {name} ({size})")
+        return data
+
     def show(self, snap) -> None:
-        self.restore_cameras_button.disabled = not snap.cameras_moved or self.panel.view_only
+        self.panel.enable(self.restore_cameras_button, snap.cameras_moved)
+        recorder = self.panel.recorder
+        recording = recorder.recording
+        label = "Stop recording" if recording is not None else "Record"
+        if self.record_button.label != label:
+            self.record_button.label = label
+        where = f" (to {recorder.path.name})" if recorder.path is not None else ""
+        text = (f"● recording{where}: {duration_text(recording.seconds)} so far, {recording.frames} frames"
+                if recording is not None else "Not recording.")
+        if self.record_text.content != text:
+            self.record_text.content = text
 
     def show_pictures(self, snap, drawings) -> None:
         """Redraw the camera pictures when what they show changed, at most every PICTURE_PERIOD."""
@@ -77,4 +133,4 @@ class CamerasTab:
         if key != self._picture_key and now - self._picture_time >= PICTURE_PERIOD:
             self._picture_key, self._picture_time = key, now
             for i, (handle, drawing, frame) in enumerate(zip(self.pictures, drawings, frames)):
-                handle.image = render(drawing, frame, f"camera {i + 1}: lattice at t = {snap.t}")
+                handle.label, handle.image = camera_picture(i, snap, drawing, frame)

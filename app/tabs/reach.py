@@ -4,6 +4,11 @@ The target is a gizmo dragged in the 3-D scene or three numbers typed in; "Reach
 target" switches between the reach and the learning moves; "Learn while reaching" also takes one
 learning step at each new target; "Trace the diagonal" plays Fig. 11.10. Dragging, typing and the
 checkbox are kept in agreement without reaching twice (`reach_to`).
+
+A target lies within the work space grown by a tenth of its length (app/commands/reach.py): a
+typed one beyond is refused and the inputs show the target in force again; a dragged one is held at
+that edge, and the gizmo is put there when the drag ends. The gizmo keeps its size on the screen
+(about 120 px, whatever the robot's size and the view's distance) and is drawn over everything.
 """
 
 from __future__ import annotations
@@ -13,13 +18,15 @@ import contextlib
 import numpy as np
 import viser
 
+from vmc.core.checks import first_line
 from vmc.world.workspace import BOOK_LENGTH
 
+from ..commands.reach import reach_limits
 from ..state import Reach
-from .top import error_text
+from ..words import error_text
 
 DRAG_START = (0.3, 0.0, 0.12)
-REACH_MARGIN = 0.1  # the gizmo stays within the work space grown by this fraction of its size
+GIZMO_PIXELS = 120  # the gizmo's size on the screen
 
 
 class ReachTab:
@@ -50,18 +57,16 @@ class ReachTab:
             hint="Fig. 11.10: move along the work space's diagonal with the learned map and report the "
                  "largest joint-angle jump."))
         self.reach_text = gui.add_markdown("")
-        lim = REACH_MARGIN * ws.length
-        # A view-only page has no gizmo to drag (transform controls cannot be disabled in viser).
-        # Drawn over everything (no depth test) and kept near the work space, so that no camera's
-        # image plane can hide it or take it out of reach.
-        self.drag = panel.server.scene.add_transform_controls(
-            "/drag", scale=0.12 * ws.length / BOOK_LENGTH, disable_rotations=True, position=start, line_width=2.0,
-            visible=not panel.view_only, disable_axes=panel.view_only, disable_sliders=panel.view_only,
-            depth_test=False, translation_limits=tuple((lo - lim, hi + lim) for lo, hi in zip(ws.low, ws.high)))
-        panel.server.scene.add_icosphere("/drag/ball", radius=0.01 * ws.length / BOOK_LENGTH, color=(230, 30, 40))
+        # A tab that may not act has no gizmo to drag (transform controls cannot be disabled in viser):
+        # app/audience.py shows it to those that may. Drawn over everything (no depth test), so that no
+        # camera's image plane nor the arm can hide it; its size fixed on the screen.
+        self.drag = panel.audience.register_gizmo(panel.server.scene.add_transform_controls(
+            "/drag", scale=GIZMO_PIXELS, fixed=True, disable_rotations=True, position=start, line_width=3.0,
+            disable_axes=panel.view_only, disable_sliders=panel.view_only, depth_test=False))
+        panel.server.scene.add_icosphere("/drag/ball", radius=0.012 * ws.length / BOOK_LENGTH, color=(230, 30, 40))
         panel.on_update(self.reach_toggle,
                         lambda e: None if self._quiet else self.reach_to(self.drag.position if e.target.value else None))
-        panel.on_update(self.drag, lambda e: self.reach_to(e.target.position))
+        panel.on_update(self.drag, lambda e: self._dragged(e.target.position, getattr(e, "phase", "update")))
         panel.on_update(self.target_input, lambda e: None if panel.syncing else self.reach_to(e.target.value))
         panel.on_click(self.trace_button, lambda _: panel.do(panel.session.trace_diagonal))
 
@@ -74,20 +79,49 @@ class ReachTab:
         finally:
             self._quiet = False
 
-    def reach_to(self, xyz) -> Reach | None:
-        """Reach for xyz with the learned map (what dragging the target does); None stops reaching."""
+    def _dragged(self, xyz, phase: str) -> Reach | None:
+        """The gizmo moved: reach for where it is, held within the targets' limits; where it went
+        beyond them, put it at that edge once the drag ends."""
+        limits = reach_limits(self.panel.session.learner.config.workspace)
+        held = np.clip(np.asarray(xyz, float), limits[:, 0], limits[:, 1])
+        reach = self.reach_to(held, move_gizmo=phase == "end")
+        return reach
+
+    def reach_to(self, xyz, move_gizmo: bool = True) -> Reach | None:
+        """Reach for xyz with the learned map (what dragging the target does); None stops reaching.
+        A target the session refuses (beyond the limits) changes nothing, and the x, y, z inputs show
+        the target in force again."""
         panel = self.panel
         if not panel.allowed():
             return None
-        if xyz is not None and not np.allclose(self.drag.position, xyz):
-            self.drag.position = tuple(float(v) for v in xyz)  # when called from Python, move the gizmo too
-        if xyz is not None and not np.allclose(self.target_input.value, xyz):
-            with panel.showing_values():  # show a dragged target in the x, y, z inputs without reaching twice
-                self.target_input.value = tuple(float(v) for v in xyz)
-        if xyz is not None and not self.reach_toggle.value:
-            with self._quietly():  # switch reaching on without its callback reaching for the old spot
-                self.reach_toggle.value = True
-        return panel.do(panel.session.set_reach_target, xyz, learn=bool(self.learn_toggle.value))
+        try:
+            reach = panel.session.set_reach_target(xyz, learn=bool(self.learn_toggle.value))
+        except ValueError as exc:
+            panel.error = first_line(exc)
+            self._show_target(self._in_force())
+            return None
+        panel.error = ""
+        if xyz is not None:
+            xyz = tuple(float(v) for v in xyz)
+            if move_gizmo and not np.allclose(self.drag.position, xyz):
+                self.drag.position = xyz  # when called from Python or typed, move the gizmo too
+            self._show_target(xyz)
+            if not self.reach_toggle.value:
+                with self._quietly():  # switch reaching on without its callback reaching for the old spot
+                    self.reach_toggle.value = True
+        return reach
+
+    def _in_force(self) -> tuple:
+        """The target reached for now, or the gizmo's place when there is none."""
+        target = self.panel.session.snapshot().reach_target
+        return tuple(float(v) for v in (self.drag.position if target is None else target))
+
+    def _show_target(self, xyz) -> None:
+        """Show `xyz` in the x, y, z inputs without reaching again (a refused value a page has sent
+        is the inputs' value until then, so the page is sent the target in force)."""
+        if not np.allclose(self.target_input.value, xyz):
+            with self.panel.showing_values():
+                self.target_input.value = tuple(xyz)
 
     def stop_reaching(self) -> None:
         """Leave the reaching mode (Run, Reset, another robot or seed, a loaded map, a reload)."""
