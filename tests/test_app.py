@@ -26,7 +26,7 @@ def wait_for(condition, timeout: float = 5.0) -> bool:
 
 @pytest.fixture(scope="module")
 def app():
-    app = App(port=0, environment_map=False)
+    app = App(port=0, environment_map=False, speed=None)  # these tests train at full speed
     yield app
     app.close()
 
@@ -152,10 +152,16 @@ def test_reaching_uses_the_map_without_learning(app):
     assert f"Winner node **{expected['winner']}**" in app.panel.reach.reach_text.content
     snap = app.session.snapshot()
     np.testing.assert_allclose(snap.pose, expected["thetas"][-1])  # the arm is drawn reaching
-    outside = app.panel.reach.reach_to((0.3, 0.1, 0.4))
+    outside = app.panel.reach.reach_to((0.3, 0.1, 0.28))  # above the box, within a tenth of it
     assert outside is not None and not outside.inside_workspace
     app.push()
     assert "outside the work space" in app.panel.reach.reach_text.content
+    # Beyond a tenth of the box a target is refused: nothing changes, the inputs show the one in force.
+    app.panel.reach.target_input.value = (1.5, 0.0, 0.12)  # as a page sends a typed value
+    assert "within the work space grown by a tenth" in app.panel.error
+    np.testing.assert_allclose(app.session.snapshot().reach_target, (0.3, 0.1, 0.28))
+    np.testing.assert_allclose(app.panel.reach.target_input.value, (0.3, 0.1, 0.28))
+    np.testing.assert_allclose(app.panel.reach.drag.position, (0.3, 0.1, 0.28))
 
 
 def test_trace_the_diagonal_plays_the_learned_path(app):

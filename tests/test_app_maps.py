@@ -90,6 +90,8 @@ def test_save_then_load_reaches_identically(app, sandbox):
     click(panel.maps.load_button)
     lrn = session.learner
     assert panel.error == "" and lrn.t == 300 and not lrn.extended
+    app.push()
+    assert "loaded map trained.npz" in panel.top.status.content  # the message line says so
     for x, expected in zip(TARGETS, before):
         got = lrn.reach(x, corrections=1)
         np.testing.assert_array_equal(got["thetas"], expected["thetas"])
@@ -98,7 +100,7 @@ def test_save_then_load_reaches_identically(app, sandbox):
     np.testing.assert_array_equal(session.learner.w, w_next)
     np.testing.assert_array_equal(session.learner.A, A_next)
     app.push()
-    assert "loaded map trained.npz" in panel.top.status.content and "step 350" in panel.top.status.content
+    assert "step 350" in panel.top.status.content
 
 
 @pytest.mark.parametrize("name", ["../x", "../../x", "/tmp/x", "a/b", "..", ".hidden", "", "x\\y", "x\0y", " x"])
@@ -387,10 +389,11 @@ def test_startup_warning_when_open_to_the_network():
 
 def test_custom_urdf_flags_start_a_session_with_that_arm():
     name, config = slider_robot()
-    assert name == "slider" and Path(config.arm).name == "slider.urdf" and config.ee_link == "tool"
+    # named after the URDF's robot and where it came from: never a bundled or gallery arm's name
+    assert name == "slider (--urdf)" and Path(config.arm).name == "slider.urdf" and config.ee_link == "tool"
     session = Session(name, 2, robots={name: config}, eval_targets=20)
     try:
-        assert session.robot == "slider" and session.robots[:3] == ("arm3", "arm5", "slider")  # then the gallery's, if installed
+        assert session.robot == name and session.robots[:3] == ("arm3", "arm5", name)  # then the gallery's, if installed
         lrn = session.learner
         assert lrn.config.arm == config.arm and lrn.config.workspace == config.workspace and lrn.config.seeds == (2,)
         assert lrn.world.arm.prismatic.any()  # the slider's prismatic joint
@@ -405,7 +408,7 @@ def test_config_file_flag():
     if not SLIDER_TOML.is_file():
         pytest.skip("examples/slider.toml is not there")
     name, config = custom_robot(parse_args(["--config", str(SLIDER_TOML), "--seed", "3"]))
-    assert name == "slider" and config.seeds == (3,) and config.schedules.eps.t_max == 3000
+    assert name == "slider (slider.toml)" and config.seeds == (3,) and config.schedules.eps.t_max == 3000
     assert config.ee_link == "tool"
 
 

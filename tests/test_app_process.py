@@ -174,18 +174,20 @@ def test_fast_relearning_says_what_it_noticed_and_marks_it():
             if change == "extend":
                 # ... until the live plot has a point after the alarm (it evaluates ~5 times a second)
                 assert wait_until(lambda: s.snapshot().history[0].max() > changed_at + 40, 30)
+                said = s.snapshot().message  # (Pause then says so in its turn)
                 s.pause()
             else:
                 s.step(100)
+                said = s.snapshot().message
             snap = s.snapshot()
             noticed = [t for t, kind in snap.marks if kind == "noticed"]
             assert len(noticed) == 1 and changed_at < noticed[0] <= changed_at + 40, (noticed, changed_at)
-            assert f"noticed a change at step {noticed[0]}: {expected} (epipolar test)" in snap.message
+            assert f"noticed a change at step {noticed[0]}: {expected} (epipolar test)" in said
             # On the plot it sits on the first evaluation after the alarm (alarms fall between them).
             spec = plot_spec(snap)
             column = next(i for i, series in enumerate(spec["series"]) if series is MARKS["noticed"][0])
             x, noticed_series = spec["data"][0], spec["data"][column]
-            shown = np.flatnonzero(np.isfinite(noticed_series))
+            shown = np.flatnonzero(np.isfinite(noticed_series))  # +inf: no point (app/error_plot.py)
             steps = snap.history[0]
             assert len(shown) == 1 and x[shown[0]] == steps[steps > noticed[0]][0]
         finally:

@@ -214,9 +214,11 @@ def test_text_the_page_shows_is_bounded():
         t, running, rate, robot, seed, extended, message = 0, False, 0.0, "arm3", 0, False, "m" * 10_000_000
         reach = None
 
-    shown = SimpleNamespace(error="", _said=(None, None), _latest=None)  # the panel's message-line state
+    Snap.message_at, Snap.reach_target, Snap.reach_at = 1.0, None, 0.0
+    # the panel's message-line state: nothing said yet
+    shown = SimpleNamespace(_error="", _error_at=-1.0, _said_here="", _said_here_at=-1.0)
     assert len(Panel._message_line(shown, Snap)) <= 300
-    shown.error = "e" * 10_000_000
+    shown._error, shown._error_at = "e" * 10_000_000, 2.0
     assert len(Panel._message_line(shown, Snap)) <= 302  # "⚠ " and the bounded error
 
 

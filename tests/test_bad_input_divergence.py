@@ -71,6 +71,6 @@ def test_the_app_stops_on_an_error_that_is_not_finite():
         session.run()  # stops again at once, saying why
         assert wait_until(lambda: "learning diverged (seed 0 at step 10)" in session.snapshot().message)
         assert not session.running
-        assert "nan" not in progress_line(snap)
+        assert "nan" not in "".join(progress_line(snap))
     finally:
         session.close()

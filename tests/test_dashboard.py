@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 
 from app import App
-from app.error_plot import BOOK_FINAL_ERROR, plot_spec
-from app.scene import VIEW_DIRECTION, framing
+from app.error_plot import plot_spec
+from app.framing import VIEW_DIRECTION, framing, in_view
+from app.commands.run import DEMO_SPEED
 from helpers import click, wait_until
 from test_browser import CHROMIUM, FLAGS, need_browser
 
@@ -118,10 +119,11 @@ def test_run_pauses_at_t_max_and_keeps_going_on_request(app, page):
 
 def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, page):
     # Measured past t_max, where the schedules hold their final values: the compiled rule reaches
-    # t_max = 10 000 within a second, and a t_max far off would keep ε and σ at their initial
-    # values for thousands of steps (where A_r grows without bound, in the NumPy rule as well).
+    # t_max = 10 000 within a second at full speed, and a t_max far off would keep ε and σ at their
+    # initial values for thousands of steps (where A_r grows without bound, in the NumPy rule as well).
+    app.session.set_speed(None)
     app.panel.learn.run()  # start the learner process once and train to t_max, then measure a fresh start
-    assert wait_until(lambda: app.session.learner.t >= 10_000 and not app.session.running, 60)
+    assert wait_until(lambda: app.session.learner.t >= 10_000 and not app.session.running, 120)
     try:
         page.get_by_role("button", name="Run").click()
         assert wait_until(lambda: app.session.running, 5)
@@ -136,6 +138,7 @@ def test_steps_per_second_readout_matches_the_learner_3_s_after_a_start(app, pag
         assert shown(page, "steps/s")
     finally:
         app.session.pause()
+        app.session.set_speed(DEMO_SPEED)
     assert re.search(r"([\d,]+) steps/s", line), line
     shown_rate = float(re.search(r"([\d,]+) steps/s", line).group(1).replace(",", ""))
     # The learner's true rate over the last 1.5 s (what the readout averages over).
@@ -148,7 +151,7 @@ def test_plot_legend_lists_the_series_that_exist(app, page):
     legend = lambda: page.locator(".u-legend").first.inner_text()  # noqa: E731
     assert wait_until(lambda: "after the gross move" in legend() and "t_max = 10000" in legend())
     assert "segment extended" not in legend() and "--" not in legend()
-    assert f"book's final ≈ {BOOK_FINAL_ERROR:g}" in legend()
+    assert "book (Fig. 11.7), 2 corrections" in legend() and "after 2 corrections" in legend()
     app.session.step(100)
     page.get_by_role("button", name="Extend last segment").click()
     app.session.step(100)
@@ -156,7 +159,8 @@ def test_plot_legend_lists_the_series_that_exist(app, page):
     assert wait_until(lambda: "segment extended" in legend() and "segment restored" in legend())
     spec = plot_spec(app.session.snapshot())
     lo, hi = spec["scales"]["y"]["range"]
-    assert hi == 10 ** np.ceil(np.log10(np.nanmax(spec["data"][1])))  # a labelled top decade
+    gross = spec["data"][1][np.isfinite(spec["data"][1])]
+    assert hi == 10 ** np.ceil(np.log10(gross.max()))  # a labelled top decade
     # An extension and a restoring at the same step: a ring and a dot inside it, both drawn.
     ring, dot = (s for s in spec["series"] if s["label"] in ("segment extended", "segment restored"))
     assert ring["points"]["size"] > dot["points"]["size"] + 4
@@ -212,28 +216,25 @@ def test_image_planes_do_not_hide_the_work_space_nor_the_gizmo(app):
     for frustum, backdrop in zip(app.scene.frustums, app.scene.backdrops):
         assert frustum.image is None  # no opaque picture in the frustum
         assert backdrop.opacity is not None and backdrop.opacity < 0.5
-    assert app.panel.reach.drag.depth_test is False
+    drag = app.panel.reach.drag
+    assert drag.depth_test is False and drag.fixed and drag.scale >= 100  # over everything, ~120 px on screen
+    # A drag beyond the work space grown by a tenth is held at that edge, and the gizmo put there.
     ws = app.session.learner.config.workspace
-    limits = np.array(app.panel.reach.drag.translation_limits)
-    assert np.all(limits[:, 0] < ws.low) and np.all(limits[:, 1] > ws.high)
-    assert np.all(limits[:, 1] - ws.high <= 0.1 * ws.length + 1e-9)
+    app.panel.reach._dragged((ws.high[0] + 1.0, 0.0, ws.high[2] + 1.0), "end")
+    held = app.session.snapshot().reach_target
+    np.testing.assert_allclose(held, (ws.high[0] + 0.1 * ws.length, 0.0, ws.high[2] + 0.1 * ws.length))
+    np.testing.assert_allclose(drag.position, held)
 
 
 @pytest.mark.parametrize("aspect", [0.6, 1.0, 1.6, 2.6])
 def test_default_view_frames_the_scene_and_both_image_planes(app, aspect):
-    fov = np.radians(75.0)
-    low, high = app.scene.bounds()
-    eye, centre = framing(low, high, aspect, fov)
-    forward = (centre - eye) / np.linalg.norm(centre - eye)
-    right = np.cross(forward, (0, 0, 1.0))
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
-    rel = corners - eye
-    depth = rel @ forward
-    assert np.all(depth > 0)
-    assert np.all(np.abs(rel @ up / depth) <= np.tan(fov / 2))
-    assert np.all(np.abs(rel @ right / depth) <= np.tan(fov / 2) * aspect)
+    fov = np.radians(50.0)
+    points = app.scene.framed_points()  # the arm as drawn, the box, both cameras and image planes
+    eye, centre = framing(points, aspect, fov, app.scene.view_direction)
+    assert in_view(points, eye, centre, aspect, fov).all()
+    # The view is the tightest: 10 % closer, something would be cut off.
+    closer = centre + 0.9 * (eye - centre)
+    assert not in_view(points, closer, centre, aspect, fov).all()
     # Neither camera's image plane is seen edge-on: its normal is within 65° of the view.
     view = -VIEW_DIRECTION / np.linalg.norm(VIEW_DIRECTION)
     for cam in app.session.learner.world.cameras.cameras:
