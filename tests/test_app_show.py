@@ -163,3 +163,20 @@ def test_the_curve_files(session):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     assert file_stem(snap) == f"vmc-arm3-seed{snap.seed}-step{snap.t}"
     session.restore()
+
+
+def test_the_camera_pictures_are_large_enough_to_enlarge():
+    """960 px wide: the panel shows them at its own width (540 px at 1920 × 1080), viser's ⤢ at up to
+    960; their source is one function (app.picture.camera_picture), for another picture to take."""
+    from app import App
+
+    app = App(port=0, environment_map=False)
+    try:
+        app.session.step(20)
+        app.panel.cameras._picture_time = 0.0
+        app.push()
+        for i, handle in enumerate(app.panel.cameras.pictures):
+            assert handle.image.shape[1] == 960 and handle.image.shape[0] >= 320
+            assert handle.label == f"camera {i + 1}: the lattice at t = 20"
+    finally:
+        app.close()

@@ -76,10 +76,11 @@ CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position
 
 
 class Client:
-    """A websocket client speaking viser's wire format, reading (and dropping) what the server sends."""
+    """A websocket client speaking viser's wire format, reading (and dropping) what the server sends;
+    `path`: the websocket path it connects to (a control token's, app/audience.py)."""
 
-    def __init__(self, port: int):
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+    def __init__(self, port: int, path: str = ""):
+        self.ws = connect(f"ws://127.0.0.1:{port}{path}", subprotocols=[f"viser-v{viser.__version__}"],
                           max_size=None, compression=None)
         self._reader = threading.Thread(target=self._drain, daemon=True)
         self._reader.start()

@@ -4,25 +4,19 @@ as raw websocket messages. Without a token (127.0.0.1) every tab acts, as the ot
 
 from __future__ import annotations
 
-import threading
 import time
 
-import msgspec
 import pytest
-import viser
-from websockets.sync.client import connect
 
 from app import App
 from helpers import wait_until
-from test_browser import CHROMIUM, FLAGS, need_browser
+from test_bad_input_app import Client
+from test_browser import browser  # noqa: F401 (the module's Chromium)
 from test_browser_show import open_page
 
 pytestmark = pytest.mark.browser
 
 TOKEN = "presenter-token-42"
-CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.8, 0.6], "fov": 0.9,
-          "near": 0.01, "far": 100.0, "image_height": 850, "image_width": 1400, "look_at": [0.3, 0.0, 0.1],
-          "up_direction": [0.0, 0.0, 1.0]}
 
 
 @pytest.fixture(scope="module")
@@ -30,40 +24,6 @@ def app():
     app = App(port=0, environment_map=False, shadows=False, token=TOKEN)
     yield app
     app.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    need_browser()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        yield browser
-        browser.close()
-
-
-class RawClient:
-    """A websocket client speaking viser's wire format (not a browser), optionally at `path`."""
-
-    def __init__(self, port: int, path: str = ""):
-        self.ws = connect(f"ws://127.0.0.1:{port}{path}", subprotocols=[f"viser-v{viser.__version__}"],
-                          max_size=None, compression=None)
-        threading.Thread(target=self._drain, daemon=True).start()
-        self.send(**CAMERA)
-
-    def _drain(self):
-        try:
-            while True:
-                self.ws.recv()
-        except Exception:
-            pass
-
-    def send(self, **message):
-        self.ws.send(msgspec.msgpack.encode(message))
-
-    def close(self):
-        self.ws.close()
 
 
 def test_a_watching_tab_changes_nothing_and_a_tab_with_the_token_controls(app, browser):
@@ -102,18 +62,18 @@ def test_a_watching_tab_changes_nothing_and_a_tab_with_the_token_controls(app, b
 
 def test_raw_websocket_messages_of_a_watcher_are_refused(app):
     panel, session = app.panel, app.session
-    client = RawClient(app.port)
+    client = Client(app.port)
     try:
         before = app.guard.refused
         t, seed = session.learner.t, session.seed
-        client.send(type="GuiUpdateMessage", uuid=panel.learn.step_button._impl.uuid, updates={"value": True})
-        client.send(type="GuiUpdateMessage", uuid=panel.learn.run_button._impl.uuid, updates={"value": True})
-        client.send(type="GuiUpdateMessage", uuid=panel.learn.seed._impl.uuid, updates={"value": 7})
-        client.send(type="GuiUpdateMessage", uuid=panel.schedules.t_max._impl.uuid, updates={"value": 50.0})
-        client.send(type="TransformControlsDragStartMessage", name="/drag")
-        client.send(type="TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0],
+        client.send("GuiUpdateMessage", uuid=panel.learn.step_button._impl.uuid, updates={"value": True})
+        client.send("GuiUpdateMessage", uuid=panel.learn.run_button._impl.uuid, updates={"value": True})
+        client.send("GuiUpdateMessage", uuid=panel.learn.seed._impl.uuid, updates={"value": 7})
+        client.send("GuiUpdateMessage", uuid=panel.schedules.t_max._impl.uuid, updates={"value": 50.0})
+        client.send("TransformControlsDragStartMessage", name="/drag")
+        client.send("TransformControlsUpdateMessage", name="/drag", wxyz=[1.0, 0.0, 0.0, 0.0],
                     position=[0.3, 0.1, 0.1])
-        client.send(type="ShareUrlRequest")  # nobody may open a public share tunnel
+        client.send("ShareUrlRequest")  # nobody may open a public share tunnel
         assert wait_until(lambda: app.guard.refused >= before + 7, 20)
         time.sleep(0.5)
         snap = session.snapshot()
@@ -123,10 +83,10 @@ def test_raw_websocket_messages_of_a_watcher_are_refused(app):
     finally:
         client.close()
     # the same messages from a tab that came with the token in its link are applied
-    presenter = RawClient(app.port, f"/control/{TOKEN}")
+    presenter = Client(app.port, f"/control/{TOKEN}")
     try:
         assert wait_until(lambda: len(panel.audience.presenters) >= 1, 20)
-        presenter.send(type="GuiUpdateMessage", uuid=panel.learn.step_button._impl.uuid, updates={"value": True})
+        presenter.send("GuiUpdateMessage", uuid=panel.learn.step_button._impl.uuid, updates={"value": True})
         assert wait_until(lambda: session.learner.t == t + 1, 20)
     finally:
         presenter.close()
@@ -134,7 +94,7 @@ def test_raw_websocket_messages_of_a_watcher_are_refused(app):
 
 def test_a_wrong_token_unlocks_nothing(app):
     audience = app.panel.audience
-    client = RawClient(app.port, "/control/not-the-token")
+    client = Client(app.port, "/control/not-the-token")
     try:
         assert wait_until(lambda: len(app.server.get_clients()) >= 1, 10)
         newest = max(app.server.get_clients())

@@ -19,8 +19,8 @@ import pytest
 from app import App
 from app.commands.run import DEMO_SPEED
 from app.framing import in_view
-from helpers import wait_until
-from test_browser import CHROMIUM, FLAGS, need_browser
+from helpers import reset_app, wait_until
+from test_browser import browser  # noqa: F401 (the module's Chromium)
 
 pytestmark = pytest.mark.browser
 
@@ -30,17 +30,6 @@ def app():
     app = App(port=0, environment_map=False, shadows=False)  # the default pace: demo
     yield app
     app.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    need_browser()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        yield browser
-        browser.close()
 
 
 def open_page(browser, app, width: int = 1400, height: int = 850):
@@ -62,13 +51,9 @@ def page(app, browser):
 @pytest.fixture(autouse=True)
 def fresh(app):
     yield
-    app.session.pause()
-    app.panel.reach.stop_reaching()
-    app.panel.error = ""
     app.session.set_speed(DEMO_SPEED)
-    app.panel.schedules.t_max.value = 10_000
     app.session.reset(robot="arm3", seed=0)
-    app.push()
+    reset_app(app)
 
 
 def body(page) -> str:
@@ -112,6 +97,22 @@ def test_five_seconds_after_run_at_the_default_pace_the_step_is_between_50_and_9
     assert 50 <= t <= 9000, t
     assert app.session.running and wait_until(lambda: app.session.learner.t > t, 30)  # still moving
     assert shown(page, "steps/s") and shown(page, "left")  # the rate and the time left are in sight
+
+
+def test_max_is_one_click_away_and_demo_is_marked(app, page):
+    tab(page, "Learn")
+    marks = page.locator(".mantine-Slider-markLabel")
+    assert wait_until(lambda: "demo" in marks.all_inner_texts() and "max" in marks.all_inner_texts(), 10)
+    track = page.locator(".mantine-Slider-track").first.bounding_box()  # the speed slider's, the Learn tab's first
+
+    def click_at(share: float) -> None:
+        page.mouse.click(track["x"] + share * track["width"], track["y"] + track["height"] / 2)
+
+    click_at(1.0)  # the right end, "max": one click
+    assert wait_until(lambda: app.session.snapshot().speed is None, 10)
+    assert shown(page, "speed max (as fast as the learner goes)")
+    click_at(2.25 / 4)  # the "demo" mark
+    assert wait_until(lambda: app.session.snapshot().speed == pytest.approx(DEMO_SPEED), 10)
 
 
 def test_reproduce_the_book_keeps_the_chosen_speed_and_the_extension_is_seen_while_it_runs(app, page):
@@ -319,3 +320,46 @@ def test_the_page_uses_a_large_window_and_a_narrow_one_shows_the_whole_scene(app
         assert wait_until(lambda: framed(app, client), 10)  # the scene is whole
     finally:
         page.close()
+
+
+# --- screenshots ------------------------------------------------------------------------------------
+
+
+SHOT_ROBOTS = ["arm3", "panda", "so100"]
+
+
+@pytest.mark.parametrize("robot", SHOT_ROBOTS)
+def test_screenshots(browser, robot, tmp_path):  # noqa: F811
+    """docs/show/{robot}-{W}x{H}.png at 1400×850 and 1920×1080 (and 900×700 for arm3), after 3000
+    steps, reaching for a target, the last segment extended: `VMC_SHOW_SHOTS=docs/show python -m pytest
+    tests/test_browser_show.py -k screenshots`."""
+    import os
+    from pathlib import Path
+
+    from vmc.world.gallery import available
+
+    if robot != "arm3" and robot not in {r.name for r in available()}:
+        pytest.skip("the robots extra (example-robot-data) is not installed")
+    folder = Path(os.environ["VMC_SHOW_SHOTS"]) if os.environ.get("VMC_SHOW_SHOTS") else tmp_path
+    folder.mkdir(parents=True, exist_ok=True)
+    shot_app = App(port=0, robot=robot, environment_map=False, shadows=True)
+    try:
+        shot_app.session.step(3000)
+        shot_app.session.extend()
+        sizes = [(1400, 850), (1920, 1080)] + [(900, 700)] * (robot == "arm3")
+        for width, height in sizes:
+            page = open_page(browser, shot_app, width, height)
+            try:
+                ws = shot_app.session.learner.config.workspace
+                shot_app.panel.reach.reach_to(tuple(0.35 * np.asarray(ws.low) + 0.65 * np.asarray(ws.high)))
+                shot_app.push()
+                page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+                assert shown(page, "Reaching: Winner node")
+                time.sleep(2.5)  # the software renderer needs a few frames
+                target = folder / f"{robot}-{width}x{height}.png"
+                page.screenshot(path=str(target), timeout=120_000)
+                assert target.stat().st_size > 50_000
+            finally:
+                page.close()
+    finally:
+        shot_app.close()

@@ -22,7 +22,7 @@ from app import App
 from app.error_plot import plot_spec
 from app.framing import VIEW_DIRECTION, framing, in_view
 from app.commands.run import DEMO_SPEED
-from helpers import click, wait_until
+from helpers import click, reset_app, wait_until
 from test_browser import CHROMIUM, FLAGS, need_browser
 
 pytestmark = pytest.mark.browser
@@ -55,12 +55,7 @@ def page(app):
 @pytest.fixture(autouse=True)
 def fresh(app):
     yield
-    app.session.pause()
-    app.panel.reach.stop_reaching()
-    app.panel.error = ""
-    app.session.reset()
-    app.panel.schedules.t_max.value = 10_000
-    app.push()
+    reset_app(app)
 
 
 def tab(page, name: str) -> None:
