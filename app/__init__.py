@@ -5,8 +5,11 @@ its lock and snapshot), `commands/` (the session's commands, a file per family: 
 schedules, arm, cameras, maps, reach), `learning` (the session's thread and the hooks of its
 training), `learner_link` (the session's line to the learner process), `trainer` (the learner
 process that trains while running), `state` (what the session shows), `views` (what each camera
-sees, as 2-D drawings), `scene` (the 3-D scene), `picture` (2-D pictures for the panel), `panel`
-(the GUI: the fixed top and the tabs of `tabs/`, a file each), `guard` (every client message
+sees, as 2-D drawings), `scene` (the 3-D scene), `framing` (where the view goes), `pages` (each
+browser tab: its panel width and framed view), `picture` (2-D pictures for the panel),
+`error_plot` and `curve_files` (the live plot and its downloads), `words` (numbers in words),
+`panel` (the GUI: the fixed top and the tabs of `tabs/`, a file each), `audience` (presenter and
+audience: who may act), `recording` (a replay of the scene), `guard` (every client message
 checked), `outgoing` (every number sent finite), `server` (wiring and the push loop), `__main__`
 (the command line).
 """

@@ -25,11 +25,13 @@ from __future__ import annotations
 import hmac
 import secrets
 import threading
+import time
 
 from viser import _messages
 
 TOKEN_PATH = "/control/"  # the websocket path that carries the token: ws://host:port/control/TOKEN
 TOKEN_MAX = 200  # characters of a token field's value that are looked at
+NOTICE_SECONDS = 3.0  # a watching tab is told it cannot act at most this often
 
 
 def new_token() -> str:
@@ -59,6 +61,7 @@ class Audience:
         self._shown: dict[int, dict[str, bool]] = {}  # presenter -> what its tab was last sent
         self._entries: dict[int, tuple] = {}  # watcher -> (its token field, its note)
         self._waiting: set[int] = set()  # tabs that came with the token in their link, until their page is up
+        self._told: dict[int, float] = {}  # when each watching tab was last told it cannot act
         self._lock = threading.RLock()
         if self.restricted:
             server.on_client_connect(self._connected)
@@ -125,8 +128,13 @@ class Audience:
         return False
 
     def refuse(self, client_id, what: str = "") -> None:
-        """Tell the watching tab `client_id` (alone) that it cannot act; count it."""
+        """Tell the watching tab `client_id` (alone, at most every NOTICE_SECONDS) that it cannot act;
+        count it."""
         self.refused += 1
+        now = time.monotonic()
+        if now - self._told.get(client_id, -NOTICE_SECONDS) < NOTICE_SECONDS:
+            return  # a storm of refused messages is one notice, not thousands
+        self._told[client_id] = now
         client = self.server.get_clients().get(client_id)
         if client is None:
             return
@@ -207,6 +215,7 @@ class Audience:
             self._shown.pop(client.client_id, None)
             self._entries.pop(client.client_id, None)
             self._waiting.discard(client.client_id)
+            self._told.pop(client.client_id, None)
 
     def _send(self, client_id: int, message) -> None:
         """A message to one tab only (the shared panel and scene stay as they are for the others)."""

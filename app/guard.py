@@ -122,7 +122,10 @@ def value_problem(impl, value) -> str | None:
             return f"{label!r} takes a finite number, got {_shown(value)}"
         low, high = getattr(props, "min", None), getattr(props, "max", None)
         if (low is not None and value < low) or (high is not None and value > high):
-            return f"{label!r} takes a number in [{low}, {high}], got {_shown(value)}"
+            if low is not None and high is not None:
+                return f"{label!r} takes a number in [{low}, {high}], got {_shown(value)}"
+            bound = f"of at least {low:g}" if low is not None else f"of at most {high:g}"
+            return f"{label!r} takes a number {bound}, got {_shown(value)}"
         return None
     if isinstance(current, str):
         if not isinstance(value, str):

@@ -266,47 +266,13 @@ class Scene:
         self._choose_direction(arm)
 
     def _choose_direction(self, arm) -> None:
-        """The view direction for this robot in this scene (app/framing.py: the one near the usual
-        from which its body hides the least of the image planes, in poses that reach into the work
-        space); once per robot and scene, not at an extension."""
+        """The view direction for this robot in this scene (`view_direction_for`); once per robot and
+        scene, not at an extension."""
         key = (arm.joint_names, arm.ee_link, self.world_key[1], self.world_key[0])
-        if key == self._direction_key:
-            return
-        self._direction_key = key
-        try:
-            points = self._arm_in_reach(arm)
-        except Exception:  # geometry trimesh cannot tell: the usual direction
-            points = None
-        if not points:
-            self.view_direction = VIEW_DIRECTION
-            return
-        planes, normals = [], []
-        for cam, plane in zip(self.world_key[0].cameras, self.planes):
-            T = cam.T_world_camera_opencv
-            planes.append(plane.corners() @ T[:3, :3].T + T[:3, 3])
-            normals.append(T[:3, 2])
-        self.view_direction = best_direction(points, planes, self.framed_points(), normals, fov=np.radians(50.0))
-
-    def _arm_in_reach(self, arm, poses: int = 8) -> list[np.ndarray]:
-        """For each of `poses` random poses whose end effector lies in the work space (as the
-        learner's moves do), the corners (N, 3) of every part's bounding box of the drawn arm; the
-        drawn pose is put back after."""
-        workspace = self.world_key[1]
-        rng = np.random.default_rng(0)
-        thetas = random_poses(arm, 4000, rng)
-        thetas = thetas[workspace.contains(arm.forward(thetas))][:poses]
-        scene, poses_points = self.visual.scene, []
-        for theta in thetas:
-            self.visual.update_cfg(arm.urdf_configuration(theta))
-            points = []
-            for node in scene.graph.nodes_geometry:
-                transform, name = scene.graph.get(node)
-                bounds = np.asarray(scene.geometry[name].bounds, float)
-                points.append(box_corners(*bounds) @ transform[:3, :3].T + transform[:3, 3])
-            if points:
-                poses_points.append(np.concatenate(points))
-        self.urdf.update_cfg(arm.urdf_configuration(np.clip(0.0, arm.lower, arm.upper)))
-        return poses_points
+        if key != self._direction_key:
+            self._direction_key = key
+            self.view_direction = view_direction_for(self, arm)
+            self.urdf.update_cfg(arm.urdf_configuration(np.clip(0.0, arm.lower, arm.upper)))  # as drawn before
 
     def _arm_warning(self, line: str) -> None:
         self.arm_warnings.append(line)
@@ -399,6 +365,43 @@ class Scene:
             if keep.any():
                 handle.points = plane.lift(drawing.dots[keep])
                 handle.colors = np.ascontiguousarray(drawing.dot_colors[keep])
+
+
+def view_direction_for(scene: Scene, arm) -> np.ndarray:
+    """The direction near VIEW_DIRECTION from which `arm`, as `scene` draws it, hides the least of
+    the image planes (app/framing.py), judged in poses that reach into the work space."""
+    try:
+        poses = arm_in_reach(scene.visual, arm, scene.world_key[1])
+    except Exception:  # geometry trimesh cannot tell: the usual direction
+        poses = []
+    if not poses:
+        return VIEW_DIRECTION
+    planes, normals = [], []
+    for cam, plane in zip(scene.world_key[0].cameras, scene.planes):
+        T = cam.T_world_camera_opencv
+        planes.append(plane.corners() @ T[:3, :3].T + T[:3, 3])
+        normals.append(T[:3, 2])
+    return best_direction(poses, planes, scene.framed_points(), normals, fov=np.radians(50.0))
+
+
+def arm_in_reach(visual, arm, workspace, poses: int = 8) -> list[np.ndarray]:
+    """For each of `poses` random poses whose end effector lies in the work space (as the learner's
+    moves do), the corners (N, 3) of every part's bounding box of the drawn arm (`visual`, its
+    yourdfpy model with meshes, is posed for it; the caller poses it back)."""
+    rng = np.random.default_rng(0)
+    thetas = random_poses(arm, 4000, rng)
+    thetas = thetas[workspace.contains(arm.forward(thetas))][:poses]
+    graph, found = visual.scene, []
+    for theta in thetas:
+        visual.update_cfg(arm.urdf_configuration(theta))
+        points = []
+        for node in graph.graph.nodes_geometry:
+            transform, name = graph.graph.get(node)
+            bounds = np.asarray(graph.geometry[name].bounds, float)
+            points.append(box_corners(*bounds) @ transform[:3, :3].T + transform[:3, 3])
+        if points:
+            found.append(np.concatenate(points))
+    return found
 
 
 def reach_label(reach) -> str:
