@@ -99,8 +99,11 @@ for (const C of [WebGLRenderingContext, WebGL2RenderingContext]) {
 STATUS_OBSERVER = """() => {
   window.__updates = 0;
   const seen = new Set();
-  const watch = () => document.querySelectorAll('p, strong').forEach(el => {
-    if (el.textContent.startsWith('step ') && !seen.has(el)) {
+  // The progress line is an HTML block (app/tabs/top.py) whose content is replaced at each update:
+  // watch the element that holds it, which stays.
+  const watch = () => document.querySelectorAll('div[title^="step "]').forEach(block => {
+    const el = block.parentElement;
+    if (el && !seen.has(el)) {
       seen.add(el);
       new MutationObserver(() => window.__updates++).observe(el, {characterData: true, childList: true, subtree: true});
     }
@@ -114,7 +117,7 @@ def app_rate(robot: str, seconds: float, browser, shadows: bool = True, push_hz:
     """Train at full speed inside the app (with a browser page open, if given) for `seconds`."""
     from app import App
 
-    app = App(port=0, robot=robot, environment_map=False, shadows=shadows, push_hz=push_hz)
+    app = App(port=0, robot=robot, environment_map=False, shadows=shadows, push_hz=push_hz, speed=None)
     frames = FrameCounter()
     page = None
     try:

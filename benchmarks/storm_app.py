@@ -87,8 +87,9 @@ def main() -> None:
     app = App(port=0, environment_map=False)
     try:
         panel = app.panel
-        uuids = {"step": panel.step_button._impl.uuid, "sigma": panel.schedule_inputs["sigma_initial"]._impl.uuid,
-                 "move": panel.nudge_shift._impl.uuid}
+        uuids = {"step": panel.learn.step_button._impl.uuid,
+                 "sigma": panel.schedules.schedule_inputs["sigma_initial"]._impl.uuid,
+                 "move": panel.cameras.nudge_shift._impl.uuid}
         time.sleep(3)
         before = rss_mb()
         print(f"idle: {before:.0f} MB; storm of {args.clients} clients for {args.seconds:g} s", flush=True)
