@@ -113,3 +113,39 @@ def test_a_html_recording_is_one_page_with_the_player_inside(tmp_path):
     path = record(tmp_path, "run.html")
     text = path.read_text()
     assert text.lstrip().lower().startswith("<!doctype html") and "__VISER_EMBED_DATA__" in text
+
+
+def test_the_record_button_sends_the_recording_to_the_browser(tmp_path):
+    need_browser()
+    from playwright.sync_api import sync_playwright
+
+    from test_browser_show import open_page
+
+    app = App(port=0, environment_map=False, shadows=False)
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
+            try:
+                page = open_page(browser, app)
+                page.get_by_role("tab", name="Cameras").click()
+                page.get_by_text("Record the scene").click()  # open the folder (it may start closed)
+                record = page.get_by_role("button", name="Record", exact=True)
+                if not record.is_visible():
+                    page.get_by_text("Record the scene").click()
+                record.click()
+                assert wait_until(lambda: app.recorder.active, 20)
+                app.session.run()  # something moves: frames, and the recording's clock with them
+                assert wait_until(lambda: app.session.learner.t > 100, 60)
+                assert wait_until(lambda: "● recording" in page.inner_text("body"), 20)
+                time.sleep(1.5)
+                app.session.pause()
+                with page.expect_download(timeout=60_000) as download:
+                    page.get_by_role("button", name="Stop recording").click()
+                data = open(download.value.path(), "rb").read()
+                assert download.value.suggested_filename.endswith(".viser")
+                assert decode(data)["durationSeconds"] > 0.5
+                assert wait_until(lambda: "sent to your browser" in page.inner_text("body"), 20)
+            finally:
+                browser.close()
+    finally:
+        app.close()
