@@ -12,6 +12,7 @@ queueing them.
 
 from __future__ import annotations
 
+import signal
 import socket
 import sys
 import threading
@@ -211,10 +212,15 @@ def serve(host: str = "127.0.0.1", port: int = 8080, robot: str = "arm3", seed: 
         print(token_lines(host, app.port, token), flush=True)
     if record:
         print(f"recording the scene into {record} (written when the app quits)", flush=True)
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill`, a service manager: shut down as for Ctrl-C
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
         print("\nshutting down", flush=True)
     finally:
-        app.close()
+        app.close()  # a recording to a file is written here
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
