@@ -9,6 +9,11 @@ the slider's (or vector's) range, one of the dropdown's options, text of bounded
 else is refused in one line (`on_refused`, shown in the status line) and counted; nothing changes,
 and the client that sent it is sent the value in force, so that its box shows what the app uses
 (a refused 300-character map name once stayed in the box while Save used the name before it).
+With a control token (app/audience.py) a tab that watches may send nothing to
+a control — a GUI update, a button hold, the gizmo's moves: such a message is refused and said to
+that tab alone (`Audience.refuse`), never in the shared status line. Messages the app has no use
+for and that would act beyond it are refused for every client: a request to open a public share
+tunnel (viser's ShareUrlRequest; the app never shares) and file uploads (the app takes none).
 Updates that come faster than `THROTTLE` apart from one client for one element are latest-wins:
 the last one is applied when its turn comes, those in between are dropped (a storm of commands
 never builds a backlog); a client sending more than `FLOOD` messages a second is disconnected.
@@ -42,6 +47,10 @@ VALUE_TEXT_MAX = 200  # characters a client may put in a text input (a map name 
 FLOOD = 1000  # messages a second from one client before it is disconnected (a browser sends tens)
 THROTTLE = 0.02  # s: at most 50 applications a second of one client's updates of one element
 GUARDED = (_messages.GuiUpdateMessage, _messages.TransformControlsUpdateMessage)
+# What no client may send: the app opens no share tunnel and takes no upload.
+NEVER = {_messages.ShareUrlRequest: "a request to open a public share tunnel (this app never shares)",
+         _messages.ShareUrlDisconnect: "a request about a share tunnel (this app never shares)",
+         _messages.FileTransferStartUpload: "a file upload (this app takes none)"}
 
 
 def bounded(text: str, limit: int = TEXT_MAX) -> str:
@@ -119,7 +128,10 @@ def value_problem(impl, value) -> str | None:
             return f"{label!r} takes a finite number, got {_shown(value)}"
         low, high = getattr(props, "min", None), getattr(props, "max", None)
         if (low is not None and value < low) or (high is not None and value > high):
-            return f"{label!r} takes a number in [{low}, {high}], got {_shown(value)}"
+            if low is not None and high is not None:
+                return f"{label!r} takes a number in [{low}, {high}], got {_shown(value)}"
+            bound = f"of at least {low:g}" if low is not None else f"of at most {high:g}"
+            return f"{label!r} takes a number {bound}, got {_shown(value)}"
         return None
     if isinstance(current, str):
         if not isinstance(value, str):
@@ -147,25 +159,24 @@ class MessageGuard:
 
     `refused` and `accepted` count the messages; `on_refused(line)` hears every refusal."""
 
-    def __init__(self, server, on_refused: Callable[[str], None] = lambda line: None):
+    def __init__(self, server, on_refused: Callable[[str], None] = lambda line: None, audience=None):
+        """`audience` (app.audience.Audience): which tabs may act on the controls (None: all)."""
         self.server = server
         self.on_refused = on_refused
+        self.audience = audience
         self.refused = 0
         self.accepted = 0
         self.dropped = 0  # updates replaced by a later one of the same client and element
         self.disconnected = 0  # clients cut off for flooding
         self._last, self._waiting, self._window, self._cut = {}, {}, {}, set()
-        self._connections = {}  # client id -> its connection (to send it the value in force)
         # viser hands every incoming message to the server's handlers and to the client's own
         # (per-connection) ones: both entry points are wrapped, the server's one counts and tells.
         decode_or_refuse()
         ws = server._websock_server
         ws._handle_incoming_message = self._wrap(ws._handle_incoming_message, tell=True)
         ws.on_client_connect(self._guard_client)
-        ws.on_client_disconnect(lambda connection: self._connections.pop(connection.client_id, None))
 
     def _guard_client(self, connection) -> None:
-        self._connections[connection.client_id] = connection
         connection._handle_incoming_message = self._wrap(connection._handle_incoming_message, tell=False)
         raw = self.server._websock_server._live_connections.get(connection.client_id)
         if raw is not None:  # (set before this callback; viser starts reading after it)
@@ -189,15 +200,6 @@ class MessageGuard:
         self.refused += 1
         self.on_refused(line)
 
-    def _show_value_in_force(self, client_id, message) -> None:
-        """After refusing a client's value of an element: send that client the element's value in
-        force, so that the box it typed into shows what the app uses."""
-        handle = self.server.gui._gui_input_handle_from_uuid.get(getattr(message, "uuid", None)) \
-            if isinstance(message, _messages.GuiUpdateMessage) and isinstance(message.uuid, str) else None
-        connection = self._connections.get(client_id)
-        if handle is not None and connection is not None and not handle._impl.is_button:
-            connection.queue_message(_messages.GuiUpdateMessage(handle._impl.uuid, {"value": handle.value}))
-
     def _wrap(self, handle, tell: bool):
         async def guarded(client_id, message) -> None:
             if tell and self._flooding(client_id):
@@ -207,6 +209,18 @@ class MessageGuard:
             if isinstance(message, Undecodable):
                 if tell:  # once a traceback in the server log: one line there, and in the page
                     self._refuse(client_id, message.reason)
+                return
+            if type(message) in NEVER:
+                if tell:
+                    self.refused += 1
+                    print(f"vmc app: client {client_id}: refused {NEVER[type(message)]}", file=sys.stderr, flush=True)
+                return
+            audience = self.audience
+            if audience is not None and audience.addresses_control(message) and not audience.may_act(client_id):
+                if tell:  # a watching tab: said to it alone, and its field shows the value in force
+                    self.refused += 1
+                    audience.refuse(client_id)
+                    self._resend(client_id, message)
                 return
             if isinstance(message, GUARDED):
                 try:
@@ -218,14 +232,34 @@ class MessageGuard:
                         self.accepted += 1
                     else:
                         self.refused += 1
-                        self._show_value_in_force(client_id, message)
                         self.on_refused(f"refused a client's input: {problem}")
+                        self._resend(client_id, message)
                 if problem is not None:
                     return
                 if tell and self._throttled(client_id, message, handle):
                     return
             await _call(handle, client_id, message)
         return guarded
+
+    def _resend(self, client_id, message) -> None:
+        """Send client `client_id` the value in force of the element its refused message addressed
+        (a GUI input's value, the gizmo's pose): its page shows what applies, not what it sent."""
+        try:
+            client = self.server.get_clients().get(client_id)
+            if client is None:
+                return
+            send = client._websock_connection.queue_message
+            if isinstance(message, _messages.GuiUpdateMessage):
+                handle = self.server.gui._gui_input_handle_from_uuid.get(message.uuid)
+                if handle is not None and not handle._impl.is_button:
+                    send(_messages.GuiUpdateMessage(message.uuid, {"value": handle._impl.value}))
+            elif isinstance(message, _messages.TransformControlsUpdateMessage):
+                handle = self.server.scene._handle_from_transform_controls_name.get(message.name)
+                if handle is not None:
+                    send(_messages.SetPositionMessage(message.name, tuple(float(v) for v in handle.position)))
+                    send(_messages.SetOrientationMessage(message.name, tuple(float(v) for v in handle.wxyz)))
+        except Exception:  # a malformed message names nothing to resend; the tab may have gone
+            pass
 
     def _flooding(self, client_id) -> bool:
         """True once a client has sent more than `FLOOD` messages in a second (a browser sends tens):

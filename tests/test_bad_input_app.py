@@ -76,10 +76,11 @@ CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position
 
 
 class Client:
-    """A websocket client speaking viser's wire format, reading (and dropping) what the server sends."""
+    """A websocket client speaking viser's wire format, reading (and dropping) what the server sends;
+    `path`: the websocket path it connects to (a control token's, app/audience.py)."""
 
-    def __init__(self, port: int):
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+    def __init__(self, port: int, path: str = ""):
+        self.ws = connect(f"ws://127.0.0.1:{port}{path}", subprotocols=[f"viser-v{viser.__version__}"],
                           max_size=None, compression=None)
         self._reader = threading.Thread(target=self._drain, daemon=True)
         self._reader.start()
@@ -214,9 +215,11 @@ def test_text_the_page_shows_is_bounded():
         t, running, rate, robot, seed, extended, message = 0, False, 0.0, "arm3", 0, False, "m" * 10_000_000
         reach = None
 
-    shown = SimpleNamespace(error="", _said=(None, None), _latest=None)  # the panel's message-line state
+    Snap.message_at, Snap.reach_target, Snap.reach_at = 1.0, None, 0.0
+    # the panel's message-line state: nothing said yet
+    shown = SimpleNamespace(_error="", _error_at=-1.0, _said_here="", _said_here_at=-1.0)
     assert len(Panel._message_line(shown, Snap)) <= 300
-    shown.error = "e" * 10_000_000
+    shown._error, shown._error_at = "e" * 10_000_000, 2.0
     assert len(Panel._message_line(shown, Snap)) <= 302  # "⚠ " and the bounded error
 
 
