@@ -295,13 +295,14 @@ def test_a_refused_value_is_sent_back_as_the_value_in_force(app, tmp_path):
     name.value, move.value = "kept-name", (0.02, 0.0, 0.0)
     client = Client(app.port)
     try:
-        assert wait_until(lambda: len(app.guard._connections) >= 1)
+        told = app.guard.on_refused
+        assert wait_until(lambda: len(app.server.get_clients()) >= 1)
         sent_back = []
-        for connection in list(app.guard._connections.values()):
+        for handle in list(app.server.get_clients().values()):
+            connection = handle._websock_connection
             queue = connection.queue_message
             connection.queue_message = lambda m, queue=queue: (sent_back.append(m), queue(m))
         heard = []
-        told = app.guard.on_refused
         app.guard.on_refused = lambda line: (heard.append(line), told(line))
         before = app.guard.refused
         client.send("GuiUpdateMessage", uuid=_uuid(name), updates={"value": "n" * 300})
