@@ -25,7 +25,7 @@ def same_state(a: Learner, b: Learner) -> bool:
 
 @pytest.fixture
 def session():
-    s = Session("arm3", 0, eval_targets=50)
+    s = Session("arm3", 0, eval_targets=50, speed=None)
     yield s
     s.close()
 
@@ -96,7 +96,7 @@ def test_commands_while_running_land_at_one_step_exactly(session):
 def test_the_book_run_in_the_process_equals_the_one_in_this_process():
     results = []
     for process in (True, False):
-        s = Session("arm3", 0, eval_targets=50, process=process)
+        s = Session("arm3", 0, eval_targets=50, process=process, speed=None)
         try:
             s.reproduce_book()
             assert wait_until(lambda: not s.running, 120)
@@ -131,7 +131,7 @@ def test_a_learner_process_that_dies_is_replaced_by_training_here(session):
 
 
 def test_closing_the_session_ends_the_learner_process():
-    s = Session("arm3", 0, eval_targets=50)
+    s = Session("arm3", 0, eval_targets=50, speed=None)
     s.run()
     assert wait_until(lambda: s.trainer_pid is not None and s.learner.t > 100, 30)
     process = s._link.process
@@ -159,7 +159,7 @@ def test_fast_relearning_says_what_it_noticed_and_marks_it():
     """With "Fast re-learning" on, the alarm (raised in the learner process, read from the mirror)
     becomes a mark on the error plot and a sentence naming the kind of change."""
     for change, expected in (("extend", "the arm changed"), ("camera", "a camera moved")):
-        s = Session("arm3", 0, eval_targets=20, process=change == "extend")
+        s = Session("arm3", 0, eval_targets=20, process=change == "extend", speed=None)
         try:
             s.set_options(relearn=True)
             s.reset()
