@@ -338,6 +338,10 @@ def test_screenshots(browser, robot, tmp_path):  # noqa: F811
 
     from vmc.world.gallery import available
 
+    if robot != "arm3" and not os.environ.get("VMC_SHOW_SHOTS"):
+        # The gallery's arms in the page are tests/test_browser_robots.py's; their pictures for the
+        # docs cost a minute and a half of software rendering: taken when asked for.
+        pytest.skip("the gallery robots' screenshots are taken with VMC_SHOW_SHOTS=DIR")
     if robot != "arm3" and robot not in {r.name for r in available()}:
         pytest.skip("the robots extra (example-robot-data) is not installed")
     folder = Path(os.environ["VMC_SHOW_SHOTS"]) if os.environ.get("VMC_SHOW_SHOTS") else tmp_path
